@@ -17,7 +17,7 @@ FS = 2000.0
 
 @pytest.fixture(scope="module")
 def paper():
-    return make_dataset("paper", seed=0)
+    return make_dataset("limit", seed=0, straddle="drop")
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +69,7 @@ def test_paper_preset_sizes_classes_and_loops(paper):
         for k, paper_split in (("train", paper.train), ("val", paper.val), ("test", paper.test))
     }
     total = sum(sizes.values())
-    assert 750 <= total <= 950  # "about 800 labelled windows"
+    assert 750 <= total <= 950  # 60 records of 1.5 s less the windows across an onset
     assert sizes["train"] / total == pytest.approx(0.70, abs=0.05)
     assert paper.train.X.shape[1:] == (200, 7)
     for split in (paper.train, paper.val, paper.test):
@@ -128,11 +128,19 @@ def test_fault_sizes_within_documented_ranges(paper):
     assert min(mags) < 0.1 < max(mags)  # sizes reach towards the detection limit
 
 
+def test_default_rule_keeps_the_window_across_the_onset(paper):
+    kept = make_dataset("limit", seed=0)
+    n_faulty = sum(1 for s in kept.scenarios if s.faults)
+    total = sum(s.y.size for s in (kept.train, kept.val, kept.test))
+    dropped = sum(s.y.size for s in (paper.train, paper.val, paper.test))
+    assert total - dropped == n_faulty  # one straddling window per faulty record
+
+
 def test_make_dataset_is_deterministic(paper):
-    again = make_dataset("paper", seed=0)
+    again = make_dataset("limit", seed=0, straddle="drop")
     np.testing.assert_array_equal(again.train.X, paper.train.X)
     np.testing.assert_array_equal(again.test.y, paper.test.y)
-    other = make_dataset("paper", seed=1, snr_db=None)
+    other = make_dataset("limit", seed=1, snr_db=None)
     assert other.train.X.shape[1:] == paper.train.X.shape[1:]
     assert [s.faults for s in other.scenarios] != [s.faults for s in paper.scenarios]
     assert other.snr_db is None
@@ -141,7 +149,7 @@ def test_make_dataset_is_deterministic(paper):
 
 
 def test_shifted_condition_perturbs_only_the_test_records():
-    ds = make_dataset("paper", seed=0, condition="shifted")
+    ds = make_dataset("limit", seed=0, condition="shifted")
     for s in ds.scenarios:
         if s.split == "test":
             assert s.shifted and set(s.param_scale) == {"R", "L", "J", "b", "K"}

@@ -32,6 +32,7 @@ from fdi.exceptions import ParameterError
 __all__ = [
     "DATASET_ENTRY_POINT_GROUP",
     "ENTRY_POINT_GROUP",
+    "SEVERITY_MULTIPLES",
     "DatasetSpec",
     "MethodSpec",
     "available_datasets",
@@ -284,6 +285,22 @@ def _paper_loader(preset: str) -> Callable[..., Any]:
     return load
 
 
+#: Multiples of the detection limit of the severity sweep's data sets ``severity-<m>``.
+SEVERITY_MULTIPLES: tuple[float, ...] = (0.3, 1.0, 3.0, 10.0, 30.0, 100.0)
+
+
+def _severity_loader(multiple: float) -> Callable[..., Any]:
+    def load(*, seed: int, snr_db: Any, condition: str) -> Any:
+        from fdi.data import make_dataset
+
+        return make_dataset(
+            "limit", seed=seed, snr_db=snr_db, condition=condition, severity=multiple
+        )
+
+    load.__name__ = f"load_severity_{multiple:g}"
+    return load
+
+
 def _load_datasets() -> None:
     if _DATA_STATE["loaded"]:
         return
@@ -297,6 +314,15 @@ def _load_datasets() -> None:
                 _paper_loader(preset),
                 conditions=("nominal", "shifted"),
                 description=f"DC motor, fdi.data.make_dataset({preset!r})",
+            )
+    for multiple in SEVERITY_MULTIPLES:
+        name = f"severity-{multiple:g}"
+        if name not in _DATASETS:
+            register_dataset(
+                name,
+                _severity_loader(multiple),
+                description=f"DC motor, the limit preset's faults rescaled to {multiple:g}x "
+                "the detection limit",
             )
     for name, obj in _plugins(DATASET_ENTRY_POINT_GROUP, set(_DATASETS)):
         if isinstance(obj, DatasetSpec):

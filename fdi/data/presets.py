@@ -1,11 +1,23 @@
 """Labelled data-set presets, split **by record** (scenario and seed), never by window.
 
 ``paper``
-    Table 3's four classes (0 healthy, 1 actuator, 2 sensor, 3 mechanical);
-    60 records of 1.5 s at 2 kHz (12 healthy, 16 per fault class), half in
-    open loop and half under the PI speed loop, cut into 100 ms windows
-    (about 850 after dropping the windows that straddle an onset), 70/15/15
-    by record within each class, SNR 30 dB by default.
+    The paper's regime, where the fault is in what the methods see: Table 3's
+    four classes (0 healthy, 1 actuator, 2 sensor, 3 mechanical); 240
+    records of 1.5 s at 2 kHz (60 per class), half in open loop and half
+    under the PI speed loop, cut into 100 ms windows (the window that
+    straddles an onset is kept, labelled by its last sample), 55/15/30 by
+    record within each class (72 test records), SNR 30 dB by default.  Every
+    mode's magnitudes start where its windows after the onset lie at least
+    10x above the detection limit (:data:`PAPER_RANGES`); sensor faults are
+    drawn on the channels where they are observable.
+``paper-small``
+    The same regime with 15 records per class (quick runs).
+``limit``
+    The hard regime: the scenarios the ``paper`` preset drew before it was
+    sized to the paper's regime (60 records, 12 healthy and 16 per fault
+    class, 70/15/15), with faults from :data:`FAULT_RANGES`, which reach down
+    to and below the detection limit.  ``make_dataset("limit", severity=m)``
+    rescales every fault to ``m`` times the limit (the severity sweep).
 ``extended``
     Six classes (adds 4 electrical and 5 software), 82 records of 2 s (12
     healthy, 14 per fault class), more modes, incipient and intermittent
@@ -14,10 +26,14 @@
     wider operating range.
 
 Operating points vary inside every class: random voltage commands or speed
-setpoints, random load steps, random initial winding temperature, so that no
-class can be told from the condition alone.  Fault sizes are drawn
-log-uniformly (random sign where a sign makes sense) from ranges that reach
-down to the detection limit; :data:`FAULT_RANGES` lists every range.
+setpoints, random load steps (the load is not measured), random initial
+winding temperature, so that no class can be told from the condition alone.
+Fault sizes are drawn log-uniformly (random sign where a sign makes sense).
+
+Every window carries its detectability index (:attr:`Split.detectability`,
+:mod:`fdi.detectability`), computed from the record's paired fault-free run
+with the nuisances of :mod:`fdi.data.motor_nuisance` projected out; the
+index is for scoring and is never given to a method.
 
 ``condition="shifted"`` generates the *test* records with a motor whose R,
 L, J, b and torque constant are each perturbed by a factor in [0.9, 1.1] and
@@ -47,13 +63,23 @@ from fdi import __version__
 from fdi._validation import check_choice, check_finite_number
 from fdi.data.record import Record, atomic_write
 from fdi.data.windows import window_record
-from fdi.exceptions import ParameterError
+from fdi.exceptions import ParameterError, ShapeError
 from fdi.faults import CLASS_NAMES, Fault
 
-__all__ = ["FAULT_RANGES", "PRESETS", "Dataset", "Scenario", "Split", "make_dataset"]
+__all__ = [
+    "FAULT_RANGES",
+    "PAPER_RANGES",
+    "PRESETS",
+    "Dataset",
+    "Scenario",
+    "Split",
+    "make_dataset",
+]
 
-#: Log-uniform magnitude ranges ``(low, high, signed)`` per (kind, target, mode).
-#: ``target="*"`` means a channel drawn uniformly from the five measured ones.
+#: Log-uniform magnitude ranges ``(low, high, signed)`` per (kind, target, mode)
+#: of the ``limit`` and ``extended`` presets, reaching down to the detection
+#: limit.  ``target="*"`` means a channel drawn uniformly from the five
+#: measured ones.
 FAULT_RANGES: dict[tuple[str, str, str], tuple[float, float, bool]] = {
     ("actuator", "drive", "loss"): (0.03, 0.30, False),
     ("actuator", "drive", "bias"): (0.01, 0.10, True),
@@ -77,6 +103,34 @@ FAULT_RANGES: dict[tuple[str, str, str], tuple[float, float, bool]] = {
 }
 
 
+#: Ranges of the ``paper`` preset (the paper's regime: the fault is in what the
+#: methods see), found with ``python benchmarks/fault_ranges.py --preset paper
+#: --seeds 100 101`` (design seeds, apart from the benchmark's 0-2): each range
+#: starts where the lowest decile of the mode's windows wholly after the onset
+#: lies at least 10x above the detection limit (:mod:`fdi.detectability`).
+#: Sensor faults are drawn on the voltage, speed and vibration channels: an
+#: offset or gain of the current reading looks like another load inside the
+#: unmeasured 0-0.3 rated-torque range (its median window sat at 2.7x the limit
+#: for a 5-14 % bias, 0.01x for a gain), and one of the temperature reading like
+#: another initial temperature.  Vibration-sensor faults need larger relative
+#: sizes than the others because the broadband vibration masks them.  Friction
+#: increases of 200-600 % show mainly through the broadband vibration they add;
+#: a load step of 0.45-0.9 rated torque exceeds the nominal load range.
+PAPER_RANGES: tuple[tuple[tuple[str, str, str], tuple[float, float, bool]], ...] = (
+    (("actuator", "drive", "loss"), (0.10, 0.40, False)),  # lowest window 55x
+    (("actuator", "drive", "bias"), (0.03, 0.10, True)),  # 125x
+    (("sensor", "*", "bias"), (0.03, 0.15, True)),  # voltage 35x, speed 48x
+    (("sensor", "vibration", "bias"), (0.08, 0.25, True)),
+    (("sensor", "*", "gain"), (0.05, 0.25, True)),  # speed 29x, voltage 112x
+    (("sensor", "vibration", "gain"), (0.60, 0.90, True)),
+    (("sensor", "*", "drift"), (0.40, 0.80, True)),  # per second
+    (("sensor", "vibration", "drift"), (0.75, 1.00, True)),
+    (("mechanical", "friction", "increase"), (2.00, 6.00, False)),
+    (("mechanical", "load", "step"), (0.45, 0.90, False)),  # 9000x
+    (("mechanical", "bearing", "wear"), (0.30, 1.00, False)),  # 74x
+)
+
+
 @dataclass(frozen=True)
 class _PresetSpec:
     classes: tuple[int, ...]
@@ -97,9 +151,19 @@ class _PresetSpec:
     profiles: tuple[tuple[str, float], ...] = (("abrupt", 1.0),)
     concurrent: float = 0.0
     split: tuple[float, float, float] = (0.70, 0.15, 0.15)
+    ranges: tuple[tuple[tuple[str, str, str], tuple[float, float, bool]], ...] = ()
+    sensor_channels: tuple[str, ...] = ("current", "voltage", "speed", "temperature", "vibration")
+
+    def fault_range(self, kind: str, target: str, mode: str) -> tuple[float, float, bool]:
+        """Magnitude range of a mode: the preset's own, else :data:`FAULT_RANGES`."""
+        own = dict(self.ranges)
+        for key in ((kind, target, mode), (kind, "*", mode)):
+            if key in own:
+                return own[key]
+        return FAULT_RANGES[(kind, "*" if kind in ("sensor", "software") else target, mode)]
 
 
-_PAPER = _PresetSpec(
+_LIMIT = _PresetSpec(
     classes=(0, 1, 2, 3),
     records_per_class={0: 12, 1: 16, 2: 16, 3: 16},
     modes={
@@ -117,6 +181,14 @@ _PAPER = _PresetSpec(
     },
     duration=1.5,
     onset=(0.25, 0.45),
+)
+
+_PAPER = dataclasses.replace(
+    _LIMIT,
+    records_per_class={0: 60, 1: 60, 2: 60, 3: 60},
+    split=(0.55, 0.15, 0.30),
+    sensor_channels=("voltage", "speed", "vibration"),
+    ranges=PAPER_RANGES,
 )
 
 _EXTENDED = _PresetSpec(
@@ -163,8 +235,16 @@ _EXTENDED = _PresetSpec(
     concurrent=0.25,
 )
 
+#: The paper's regime with a quarter of the records (15 per class), for quick runs.
+_PAPER_SMALL = dataclasses.replace(_PAPER, records_per_class={0: 15, 1: 15, 2: 15, 3: 15})
+
 #: The data-set presets by name.
-PRESETS: dict[str, _PresetSpec] = {"paper": _PAPER, "extended": _EXTENDED}
+PRESETS: dict[str, _PresetSpec] = {
+    "paper": _PAPER,
+    "paper-small": _PAPER_SMALL,
+    "limit": _LIMIT,
+    "extended": _EXTENDED,
+}
 
 _CHANNELS = ("current", "voltage", "speed", "temperature", "vibration")
 _SPLITS = ("train", "val", "test")
@@ -212,6 +292,16 @@ class Split:
     channels : tuple of str
     records : tuple of Record
         The full records of this split (model-based methods run on these).
+    detectability : ndarray of shape (n_windows,)
+        Each window's detectability index in multiples of the limit
+        :data:`fdi.detectability.D2_LIMIT` (1 = the ideal known-signature
+        detector finds it half the time at 1e-3 false alarms per window;
+        :mod:`fdi.data.motor_nuisance` for the DC motor's nuisances); 0 for
+        healthy windows, ``inf`` where a noiseless channel or a dropout
+        reveals the fault, NaN where unknown.  Scoring only: never an input
+        of a method.
+    paired : tuple of Record or None
+        The paired fault-free run of each record (None for a healthy record).
     """
 
     X: NDArray[np.float64]
@@ -222,6 +312,17 @@ class Split:
     closed_loop: NDArray[np.bool_]
     channels: tuple[str, ...]
     records: tuple[Record, ...] = ()
+    detectability: NDArray[np.float64] | None = None
+    paired: tuple[Record | None, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.detectability is None:
+            object.__setattr__(self, "detectability", np.full(self.y.size, np.nan))
+        elif np.shape(self.detectability) != self.y.shape:
+            raise ShapeError(
+                f"detectability must have shape {self.y.shape}; "
+                f"found {np.shape(self.detectability)}"
+            )
 
     @property
     def class_counts(self) -> dict[str, int]:
@@ -312,6 +413,7 @@ class Dataset:
                     "groups": split.groups,
                     "start": split.start,
                     "closed_loop": split.closed_loop,
+                    "detectability": split.detectability,
                 }
 
                 def write(tmp: Path, arrays: dict[str, Any] = arrays) -> None:
@@ -354,10 +456,8 @@ def _draw_fault(
     weights = np.array([w for *_, w in options])
     kind, target, mode, _ = options[rng.choice(len(options), p=weights / weights.sum())]
     if target == "*":
-        target = str(rng.choice(_CHANNELS))
-    low, high, signed = FAULT_RANGES[
-        (kind, "*" if kind in ("sensor", "software") else target, mode)
-    ]
+        target = str(rng.choice(spec.sensor_channels if kind == "sensor" else _CHANNELS))
+    low, high, signed = spec.fault_range(kind, target, mode)
     magnitude: float | None = None
     if high > 0:
         magnitude = _loguniform(rng, low, high)
@@ -386,7 +486,10 @@ def _draw_fault(
 
 
 def _scenarios(spec: _PresetSpec, preset: str, seed: int, condition: str) -> list[Scenario]:
-    rng = np.random.default_rng([seed, zlib.crc32(preset.encode())])
+    # ``limit`` draws exactly the scenarios the ``paper`` preset drew before it
+    # became the paper's regime, so results on the hard regime stay comparable.
+    name = "paper" if preset == "limit" else preset
+    rng = np.random.default_rng([seed, zlib.crc32(name.encode())])
     out: list[Scenario] = []
     index = 0
     for cls in spec.classes:
@@ -421,7 +524,7 @@ def _scenarios(spec: _PresetSpec, preset: str, seed: int, condition: str) -> lis
                     split=split,
                     seed=int(
                         np.random.SeedSequence(
-                            [seed, index, zlib.crc32(preset.encode())]
+                            [seed, index, zlib.crc32(name.encode())]
                         ).generate_state(1)[0]
                     ),
                     loop="closed" if (j + cls) % 2 else "open",
@@ -435,10 +538,8 @@ def _scenarios(spec: _PresetSpec, preset: str, seed: int, condition: str) -> lis
     return out
 
 
-def _simulate_scenario(spec: _PresetSpec, scen: Scenario, snr_db: float | None) -> Record:
+def _motor(scen: Scenario) -> Any:
     from fdi.plants.dc_motor import DCMotor, DCMotorParams
-    from fdi.profiles import random_ramps, random_steps, sine
-    from fdi.simulate import simulate
 
     params = DCMotorParams()
     if scen.param_scale:
@@ -452,7 +553,15 @@ def _simulate_scenario(spec: _PresetSpec, scen: Scenario, snr_db: float | None) 
             Kt=params.Kt * s["K"],
             Ke=params.Ke * s["K"],
         )
-    motor = DCMotor(params, initial_temperature=scen.initial_temperature)
+    return DCMotor(params, initial_temperature=scen.initial_temperature)
+
+
+def _simulate_scenario(spec: _PresetSpec, scen: Scenario, snr_db: float | None) -> Record:
+    from fdi.profiles import random_ramps, random_steps, sine
+    from fdi.simulate import simulate
+
+    motor = _motor(scen)
+    params = motor.params
     rng = np.random.default_rng([scen.seed, 7])
     n = round(spec.duration * spec.fs)
     t = np.arange(n) / spec.fs
@@ -529,6 +638,8 @@ def _stack(
     records: tuple[Record, ...],
     window_len: int,
     n_classes: int,
+    detect: Sequence[NDArray[np.float64]] = (),
+    paired: tuple[Record | None, ...] = (),
 ) -> Split:
     if not windows:
         c = len(channels)
@@ -553,7 +664,122 @@ def _stack(
         closed_loop=np.concatenate([np.full(w.y.size, w.closed_loop) for w in windows]),
         channels=channels,
         records=records,
+        detectability=np.concatenate(detect) if detect else None,
+        paired=paired,
     )
+
+
+def _post_onset_median(det: NDArray[np.float64], start: NDArray[np.int64], k0: int) -> float:
+    after = det[start >= k0]
+    return float(np.median(after)) if after.size else math.nan
+
+
+def _windows_and_index(
+    spec: _PresetSpec, scen: Scenario, snr: float | None, straddle: str
+) -> tuple[Record, Any, NDArray[np.float64], Record | None]:
+    from fdi.data.motor_nuisance import motor_detectability, motor_paired_run
+
+    window_len = round(spec.window * spec.fs)
+    stride = round(spec.stride * spec.fs)
+    rec = _simulate_scenario(spec, scen, snr)
+    win = window_record(rec, length=window_len, stride=stride, straddle=straddle)
+    twin = None
+    if rec.faults:
+        motor = _motor(scen)
+        twin = motor_paired_run(motor, rec, duration=spec.duration, fs=spec.fs)
+        det = motor_detectability(
+            motor,
+            rec,
+            twin,
+            win.start,
+            window_len,
+            load_max=spec.load_max,
+            temperature=spec.temperature,
+        )
+        det = np.where(win.y == 0, 0.0, det)
+    else:
+        det = np.zeros(win.y.size)
+    return rec, win, det, twin
+
+
+def _scaled(scen: Scenario, factor: float) -> Scenario:
+    """Return the scenario with its fault magnitudes times ``factor``, kept admissible."""
+    from fdi.faults import MAGNITUDE_RANGES
+
+    faults = []
+    for f in scen.faults:
+        if f.magnitude is None:
+            faults.append(f)
+            continue
+        low, high, _ = MAGNITUDE_RANGES[str(f.mode)]
+        m = float(np.clip(f.magnitude * factor, low, high))
+        if f.mode == "loss":
+            m = min(m, 0.95)  # the drive keeps some authority
+        faults.append(Fault.from_dict({**f.to_dict(), "magnitude": m}))
+    return dataclasses.replace(scen, faults=tuple(faults))
+
+
+#: Post-onset median index per (scenario, SNR, rule), shared by the multiples of a sweep.
+_SEVERITY_MEMO: dict[str, float] = {}
+
+
+def _severity_scenario(
+    spec: _PresetSpec, scen: Scenario, snr: float | None, severity: float, straddle: str
+) -> Scenario | None:
+    r"""Rescale the scenario's fault so its post-onset windows sit at ``severity`` x the limit.
+
+    For an additive fault the index grows with the square of the magnitude, so
+    the magnitude is multiplied by :math:`\sqrt{m / D}` with :math:`D` the
+    median index of the windows after the onset at the drawn magnitude
+    (tripled first while :math:`D = 0`, at most four times); the realised
+    index of every window is measured again on the rescaled record.  Returns
+    None for a fault that no admissible magnitude brings within a factor 2 of
+    the multiple (e.g. a temperature-sensor offset, which another initial
+    temperature always explains, or a stuck value without a magnitude).
+    """
+    if not scen.faults:
+        return scen
+    if all(f.magnitude is None for f in scen.faults):
+        return None
+    k0 = math.ceil(min(f.onset for f in scen.faults) * spec.fs - 1e-9)
+
+    def median_index(sc: Scenario) -> float:
+        key = json.dumps([sc.to_dict(), snr, straddle], sort_keys=True, default=str)
+        if key not in _SEVERITY_MEMO:
+            _, win, det, _ = _windows_and_index(spec, sc, snr, straddle)
+            _SEVERITY_MEMO[key] = _post_onset_median(det, win.start, k0)
+        return _SEVERITY_MEMO[key]
+
+    cur = scen
+    for _ in range(5):
+        D = median_index(cur)
+        if not math.isfinite(D):
+            return None
+        if D > 0:
+            out = _scaled(cur, math.sqrt(severity / D))
+            # A fault whose admissible magnitudes cannot reach the multiple (within
+            # a factor 2) has no place in the sweep.
+            if out.faults == cur.faults or _at_bound(out):
+                reached = median_index(out)
+                if not severity / 2 <= reached <= 2 * severity:
+                    return None
+            return out
+        cur = _scaled(cur, 3.0)
+        if _at_bound(cur):
+            return None
+    return None
+
+
+def _at_bound(scen: Scenario) -> bool:
+    from fdi.faults import MAGNITUDE_RANGES
+
+    for f in scen.faults:
+        if f.magnitude is None:
+            continue
+        low, high, _ = MAGNITUDE_RANGES[str(f.mode)]
+        if f.magnitude in (low, high) or (f.mode == "loss" and f.magnitude >= 0.95):
+            return True
+    return False
 
 
 def make_dataset(
@@ -562,14 +788,18 @@ def make_dataset(
     seed: int = 0,
     snr_db: float | str | None = "default",
     condition: str = "nominal",
-    straddle: str = "drop",
+    straddle: str = "last",
+    severity: float | None = None,
     progress: bool = False,
 ) -> Dataset:
     """Simulate a preset's records and split them by record into train/val/test.
 
+    Every window gets its detectability index (:attr:`Split.detectability`)
+    from the record's paired fault-free run (:mod:`fdi.data.motor_nuisance`).
+
     Parameters
     ----------
-    preset : {"paper", "extended"}
+    preset : {"paper", "limit", "extended"}
         Which data set (module docstring).
     seed : int
         Fixes every scenario (faults, operating points, noise).
@@ -579,8 +809,17 @@ def make_dataset(
         an SNR sweep sees the same faults at every level.
     condition : {"nominal", "shifted"}
         ``"shifted"`` perturbs the test records' motor and load profile.
-    straddle : {"drop", "last", "majority"}
-        Window labelling rule at onsets (:mod:`fdi.data.windows`).
+    straddle : {"last", "drop", "majority"}
+        Window labelling rule at onsets (:mod:`fdi.data.windows`); the
+        window that straddles an onset is kept and labelled by its last
+        sample by default.
+    severity : float, optional
+        If given (> 0), every fault is rescaled so that the median index of
+        its record's windows after the onset is ``severity`` times the limit
+        (the severity sweep); the magnitudes drawn from the preset's ranges
+        only fix the sign and the scenario.  Records whose fault cannot reach
+        the multiple with an admissible magnitude are left out (their
+        scenarios are absent from :attr:`Dataset.scenarios`).
     progress : bool
         Show a progress bar over records.
 
@@ -590,8 +829,21 @@ def make_dataset(
     """
     check_choice("preset", preset, tuple(PRESETS))
     check_choice("condition", condition, ("nominal", "shifted"))
+    check_choice("straddle", straddle, ("last", "drop", "majority"))
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ParameterError(f"seed must be a non-negative int; found {seed!r}")
+    if severity is not None:
+        if (
+            isinstance(severity, bool)
+            or not isinstance(severity, (int, float, np.integer, np.floating))
+            or not math.isfinite(float(severity))
+            or severity <= 0
+        ):
+            raise ParameterError(
+                f"severity must be a finite number > 0 (a multiple of the detection limit); "
+                f"found {severity!r}"
+            )
+        severity = float(severity)
     spec = PRESETS[preset]
     snr: float | None
     if isinstance(snr_db, str):
@@ -601,26 +853,29 @@ def make_dataset(
     else:
         snr = None if snr_db is None else check_finite_number("snr_db", snr_db)
     scenarios = _scenarios(spec, preset, int(seed), condition)
+    if severity is not None:
+        kept = [_severity_scenario(spec, sc, snr, severity, straddle) for sc in scenarios]
+        scenarios = [sc for sc in kept if sc is not None]
     from tqdm.auto import tqdm
 
     window_len = round(spec.window * spec.fs)
-    stride = round(spec.stride * spec.fs)
     n_classes = max(spec.classes) + 1
-    per_split: dict[str, tuple[list[Any], list[int], list[Record]]] = {
-        s: ([], [], []) for s in _SPLITS
+    per_split: dict[str, tuple[list[Any], list[int], list[Record], list[Any], list[Any]]] = {
+        s: ([], [], [], [], []) for s in _SPLITS
     }
     channels: tuple[str, ...] = ()
     for scen in tqdm(scenarios, desc=f"{preset} records", unit="rec", disable=not progress):
-        rec = _simulate_scenario(spec, scen, snr)
-        win = window_record(rec, length=window_len, stride=stride, straddle=straddle)
+        rec, win, det, twin = _windows_and_index(spec, scen, snr, straddle)
         channels = win.channels
-        ws, gs, rs = per_split[scen.split]
+        ws, gs, rs, ds, ps = per_split[scen.split]
         ws.append(win)
         gs.append(scen.index)
         rs.append(rec)
+        ds.append(det)
+        ps.append(twin)
     splits = {
-        name: _stack(ws, gs, channels, tuple(rs), window_len, n_classes)
-        for name, (ws, gs, rs) in per_split.items()
+        name: _stack(ws, gs, channels, tuple(rs), window_len, n_classes, ds, tuple(ps))
+        for name, (ws, gs, rs, ds, ps) in per_split.items()
     }
     return Dataset(
         preset=preset,

@@ -45,6 +45,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import control
+import numba
 import numpy as np
 import scipy.linalg
 import scipy.signal
@@ -60,6 +61,37 @@ from fdi.reconfiguration.pid import PIDController
 __all__ = ["PRESETS", "DCMotor", "DCMotorParams", "DCMotorStepper"]
 
 _RPM = 2.0 * math.pi / 60.0
+
+
+@numba.njit(cache=True)
+def _open_loop(
+    i0: float,
+    w0: float,
+    v_cmd: NDArray[np.float64],
+    eff: NDArray[np.float64],
+    bias: NDArray[np.float64],
+    vbus: NDArray[np.float64],
+    vnom: float,
+    load: NDArray[np.float64],
+    group: NDArray[np.int64],
+    Phi: NDArray[np.float64],
+    Gam: NDArray[np.float64],
+    xs: NDArray[np.float64],
+    v_w: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled; equal to the Python loop of DCMotor.run (tested)
+    i_k, w_k = i0, w0
+    for k in range(v_cmd.size):
+        xs[k, 0] = i_k
+        xs[k, 1] = w_k
+        vb = vbus[k]
+        va = (v_cmd[k] * eff[k] + bias[k]) * vb / vnom
+        va = min(max(va, -vb), vb)
+        v_w[k] = va
+        g = group[k]
+        tl = load[k]
+        i_n = Phi[g, 0, 0] * i_k + Phi[g, 0, 1] * w_k + Gam[g, 0, 0] * va + Gam[g, 0, 1] * tl
+        w_k = Phi[g, 1, 0] * i_k + Phi[g, 1, 1] * w_k + Gam[g, 1, 0] * va + Gam[g, 1, 1] * tl
+        i_k = i_n
 
 
 @dataclass(frozen=True)
@@ -493,7 +525,24 @@ class DCMotor(Plant):
         xs = np.empty((n, 2))
         v_cmd = u[:, 0].copy()
         v_w = np.empty(n)
-        for k in range(n):
+        if not closed and not stuck:
+            # Open loop, no stuck drive: the same recursion, compiled.
+            _open_loop(
+                i_k,
+                w_k,
+                v_cmd,
+                np.asarray(eff, dtype=float),
+                np.asarray(bias, dtype=float),
+                np.asarray(vbus, dtype=float),
+                float(vnom),
+                np.ascontiguousarray(load, dtype=float),
+                group.astype(np.int64),
+                np.ascontiguousarray(Phi[:, K - 1]),
+                np.ascontiguousarray(Gam[:, K - 1]),
+                xs,
+                v_w,
+            )
+        for k in range(0 if closed or stuck else n, n):
             xs[k, 0] = i_k
             xs[k, 1] = w_k
             if closed:
