@@ -19,6 +19,7 @@ from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
+from baselines.features import DC_MOTOR_CHANNELS
 from baselines.svm import _StaticClassifier
 
 __all__ = ["KNNClassifier"]
@@ -44,6 +45,21 @@ class KNNClassifier(_StaticClassifier):
         numbers, so it has no effect on the result.
     fs : float
         Sampling rate in Hz of the windows (for the spectral features).
+    physics : {None, "dc-motor"}
+        Append the DC-motor physics features of
+        :class:`~baselines.features.WindowFeatures` (``features="window"``
+        on 3-D windows only); with ``channels=()`` the model features
+        (physics, residuals) are the only ones.
+    residuals : bool or {"uio", "luenberger"}
+        Append the model-residual features of
+        :class:`~baselines.residual_features.ResidualFeatures` with this
+        generator (``True``: ``"uio"``); same restriction as ``physics``.
+    motor : DCMotorParams, str, mapping or None
+        Motor parameters for ``physics`` and ``residuals``
+        (:func:`~baselines.features.resolve_motor`); ``None``: ``DCMotorParams()``.
+    channel_names : sequence of str
+        Names of the window channels, in order, for ``physics`` and
+        ``residuals`` (default :data:`~baselines.features.DC_MOTOR_CHANNELS`).
 
     Attributes
     ----------
@@ -60,6 +76,10 @@ class KNNClassifier(_StaticClassifier):
         weights: str = "distance",
         random_state: Any = None,
         fs: float = 2000.0,
+        physics: str | None = None,
+        residuals: bool | str = False,
+        motor: Any = None,
+        channel_names: Sequence[str] = DC_MOTOR_CHANNELS,
     ) -> None:
         self.features = features
         self.channels = channels
@@ -67,6 +87,10 @@ class KNNClassifier(_StaticClassifier):
         self.weights = weights
         self.random_state = random_state
         self.fs = fs
+        self.physics = physics
+        self.residuals = residuals
+        self.motor = motor
+        self.channel_names = channel_names
 
     def _make_model(self, seed: int, y: NDArray[Any]) -> BaseEstimator:
         return Pipeline(

@@ -83,7 +83,14 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 from threadpoolctl import threadpool_limits
 
 from baselines._persist import read_bundle, write_bundle
-from baselines.features import SampleVector, WindowFeatures
+from baselines.features import (
+    DC_MOTOR_CHANNELS,
+    PHYSICS,
+    SampleVector,
+    WindowFeatures,
+    _motor_json,
+    resolve_motor,
+)
 from fdi.exceptions import ParameterError, ShapeError
 from fdi.metrics import model_flops
 
@@ -576,6 +583,21 @@ class PatternNet(ClassifierMixin, BaseEstimator):
         torch threads are as fast as one).
     fs : float
         Sampling rate for ``features="window"``.
+    physics : {None, "dc-motor"}
+        Append the DC-motor physics features of
+        :class:`~baselines.features.WindowFeatures` (``features="window"``
+        on 3-D windows only); with ``channels=()`` the model features
+        (physics, residuals) are the only ones.
+    residuals : bool or {"uio", "luenberger"}
+        Append the model-residual features of
+        :class:`~baselines.residual_features.ResidualFeatures` with this
+        generator (``True``: ``"uio"``); same restriction as ``physics``.
+    motor : DCMotorParams, str, mapping or None
+        Motor parameters for ``physics`` and ``residuals``
+        (:func:`~baselines.features.resolve_motor`); ``None``: ``DCMotorParams()``.
+    channel_names : sequence of str
+        Names of the window channels, in order, for ``physics`` and
+        ``residuals`` (default :data:`~baselines.features.DC_MOTOR_CHANNELS`).
 
     Attributes
     ----------
@@ -613,6 +635,10 @@ class PatternNet(ClassifierMixin, BaseEstimator):
         random_state: Any = None,
         n_threads: int | None = 1,
         fs: float = 2000.0,
+        physics: str | None = None,
+        residuals: bool | str = False,
+        motor: Any = None,
+        channel_names: Sequence[str] = DC_MOTOR_CHANNELS,
     ) -> None:
         self.hidden = hidden
         self.trainer = trainer
@@ -631,6 +657,10 @@ class PatternNet(ClassifierMixin, BaseEstimator):
         self.random_state = random_state
         self.n_threads = n_threads
         self.fs = fs
+        self.physics = physics
+        self.residuals = residuals
+        self.motor = motor
+        self.channel_names = channel_names
 
     # ------------------------------------------------------------------ validation
     def _check_params(self) -> None:
@@ -669,10 +699,36 @@ class PatternNet(ClassifierMixin, BaseEstimator):
             raise ParameterError(
                 f"n_threads must be None or an int >= 1; found {self.n_threads!r}"
             )
+        if self.physics is not None and self.physics not in PHYSICS:
+            raise ParameterError(
+                f"physics must be None or one of {PHYSICS}; found {self.physics!r}"
+            )
+
+    def _uses_model_features(self) -> bool:
+        return self.physics is not None or self.residuals not in (False, None)
+
+    def _window_features(self) -> WindowFeatures:
+        return WindowFeatures(
+            channels=list(self.channels),
+            fs=self.fs,
+            physics=self.physics,
+            motor=self.motor,
+            channel_names=self.channel_names,
+            residuals=self.residuals,
+        )
 
     def _features_2d(self, X: Any, *, fit: bool) -> NDArray[np.float64]:
         """Turn the input into the network's raw feature matrix."""
         if fit:
+            if self._uses_model_features() and (
+                self.features != "window" or not self._is_windows(X)
+            ):
+                raise ParameterError(
+                    "physics and residuals are features of 3-D windows with "
+                    f"features='window'; found physics={self.physics!r}, "
+                    f"residuals={self.residuals!r} with features={self.features!r} and "
+                    f"{np.ndim(X)}-D input"
+                )
             if not self._is_windows(X):
                 self.transformer_: SampleVector | WindowFeatures | None = None
                 self.input_ndim_ = 2
@@ -684,7 +740,7 @@ class PatternNet(ClassifierMixin, BaseEstimator):
             if self.features == "sample":
                 tr = SampleVector(channels=list(self.channels))
             else:
-                tr = WindowFeatures(channels=list(self.channels), fs=self.fs)
+                tr = self._window_features()
             tr.fit(Xa)
             self.transformer_ = tr
             self.input_ndim_ = 3
@@ -1185,6 +1241,8 @@ class PatternNet(ClassifierMixin, BaseEstimator):
         p = self.get_params()
         p["channels"] = [int(c) for c in p["channels"]]
         p["divide"] = [float(v) for v in p["divide"]]
+        p["motor"] = _motor_json(p["motor"])
+        p["channel_names"] = [str(c) for c in p["channel_names"]]
         if not (p["random_state"] is None or isinstance(p["random_state"], (int, np.integer))):
             p["random_state"] = None  # a RandomState object cannot be stored; see save()
         elif p["random_state"] is not None:
@@ -1240,6 +1298,8 @@ class PatternNet(ClassifierMixin, BaseEstimator):
         """
         arrays, meta = read_bundle(path, cls.__name__)
         params = {k: _as_tuple(v) for k, v in meta["params"].items()}
+        if isinstance(params.get("motor"), dict):
+            params["motor"] = resolve_motor(params["motor"])
         est = cls(**params)
         est.W1_, est.b1_, est.W2_, est.b2_ = arrays["W1"], arrays["b1"], arrays["W2"], arrays["b2"]
         est.keep_, est.xoffset_, est.gain_ = arrays["keep"], arrays["xoffset"], arrays["gain"]
@@ -1262,7 +1322,7 @@ class PatternNet(ClassifierMixin, BaseEstimator):
             if est.features == "sample":
                 tr = SampleVector(channels=list(est.channels))
             else:
-                tr = WindowFeatures(channels=list(est.channels), fs=est.fs)
+                tr = est._window_features()
             est.transformer_ = tr.fit(dummy)
         est._fold()
         return est

@@ -52,7 +52,14 @@ from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from baselines._persist import read_bundle, write_bundle
-from baselines.features import SampleVector, WindowFeatures, _check_windows
+from baselines.features import (
+    DC_MOTOR_CHANNELS,
+    SampleVector,
+    WindowFeatures,
+    _check_windows,
+    _motor_json,
+    resolve_motor,
+)
 from fdi.exceptions import ParameterError, ShapeError
 
 __all__ = ["SVMClassifier"]
@@ -76,6 +83,10 @@ class _StaticClassifier(ClassifierMixin, BaseEstimator):
     channels: Sequence[int] | None
     random_state: Any
     fs: float
+    physics: str | None
+    residuals: bool | str
+    motor: Any
+    channel_names: Sequence[str]
 
     # -- to implement -------------------------------------------------------------
     def _make_model(self, seed: int, y: NDArray[Any]) -> BaseEstimator:
@@ -150,6 +161,13 @@ class _StaticClassifier(ClassifierMixin, BaseEstimator):
         if self.features not in _FEATURES:
             raise ParameterError(f"features must be one of {_FEATURES}; found {self.features!r}")
         ndim = self._ndim(X)
+        model_features = self.physics is not None or self.residuals not in (False, None)
+        if model_features and (self.features != "window" or ndim == 2):
+            raise ParameterError(
+                "physics and residuals are features of 3-D windows with features='window'; "
+                f"found physics={self.physics!r}, residuals={self.residuals!r} with "
+                f"features={self.features!r} and {ndim}-D input"
+            )
         if ndim == 2:
             X, y = validate_data(self, X, y, dtype=np.float64)  # sets n_features_in_, names
             self.features_ = None
@@ -165,7 +183,14 @@ class _StaticClassifier(ClassifierMixin, BaseEstimator):
                 )
             tr: WindowFeatures | SampleVector
             if self.features == "window":
-                tr = WindowFeatures(channels=self.channels, fs=self.fs)
+                tr = WindowFeatures(
+                    channels=self.channels,
+                    fs=self.fs,
+                    physics=self.physics,
+                    motor=self.motor,
+                    channel_names=self.channel_names,
+                    residuals=self.residuals,
+                )
             else:
                 tr = SampleVector(channels=self.channels)
             self.features_ = tr.fit(X)
@@ -264,6 +289,9 @@ class _StaticClassifier(ClassifierMixin, BaseEstimator):
             params["random_state"] = int(rs)
         if params.get("channels") is not None:
             params["channels"] = [int(c) for c in params["channels"]]
+        params["motor"] = _motor_json(params.get("motor"))
+        if params.get("channel_names") is not None:
+            params["channel_names"] = [str(c) for c in params["channel_names"]]
         names = getattr(self, "feature_names_in_", None)
         meta = {
             "params": params,
@@ -299,6 +327,11 @@ class _StaticClassifier(ClassifierMixin, BaseEstimator):
             classes = np.asarray(meta["classes"], dtype=np.dtype(meta["classes_dtype"]))
             X, codes = arrays["X"], arrays["y"]
             seed = int(meta["seed"])
+            for key in ("channels", "channel_names"):  # JSON lists back to tuples
+                if isinstance(params.get(key), list):
+                    params[key] = tuple(params[key])
+            if isinstance(params.get("motor"), dict):
+                params["motor"] = resolve_motor(params["motor"])
             est = cls(**params)
         except (KeyError, TypeError) as exc:
             raise ParameterError(f"{str(path)!r} has incomplete {cls.__name__} metadata") from exc
@@ -332,6 +365,21 @@ class SVMClassifier(_StaticClassifier):
         Seeds the shuffled Platt cross-validation folds (the only randomness).
     fs : float
         Sampling rate in Hz of the windows (for the spectral features).
+    physics : {None, "dc-motor"}
+        Append the DC-motor physics features of
+        :class:`~baselines.features.WindowFeatures` (``features="window"``
+        on 3-D windows only); with ``channels=()`` the model features
+        (physics, residuals) are the only ones.
+    residuals : bool or {"uio", "luenberger"}
+        Append the model-residual features of
+        :class:`~baselines.residual_features.ResidualFeatures` with this
+        generator (``True``: ``"uio"``); same restriction as ``physics``.
+    motor : DCMotorParams, str, mapping or None
+        Motor parameters for ``physics`` and ``residuals``
+        (:func:`~baselines.features.resolve_motor`); ``None``: ``DCMotorParams()``.
+    channel_names : sequence of str
+        Names of the window channels, in order, for ``physics`` and
+        ``residuals`` (default :data:`~baselines.features.DC_MOTOR_CHANNELS`).
 
     Attributes
     ----------
@@ -351,6 +399,10 @@ class SVMClassifier(_StaticClassifier):
         probability: bool = True,
         random_state: Any = None,
         fs: float = 2000.0,
+        physics: str | None = None,
+        residuals: bool | str = False,
+        motor: Any = None,
+        channel_names: Sequence[str] = DC_MOTOR_CHANNELS,
     ) -> None:
         self.features = features
         self.channels = channels
@@ -359,6 +411,10 @@ class SVMClassifier(_StaticClassifier):
         self.probability = probability
         self.random_state = random_state
         self.fs = fs
+        self.physics = physics
+        self.residuals = residuals
+        self.motor = motor
+        self.channel_names = channel_names
 
     def _make_model(self, seed: int, y: NDArray[Any]) -> BaseEstimator:
         pipe = Pipeline(
