@@ -14,6 +14,16 @@ per-sample alarm sequences of records:
 * **isolation accuracy**: fraction of detected faults whose isolated class is
   the true class.
 
+Uncertainty and yardsticks of window-level scores:
+
+* :func:`bootstrap_interval`: percentile bootstrap interval of a mean of
+  per-window values (accuracy: 1 for a correct window, 0 otherwise),
+  resampling whole records (clusters) since the windows of one record are
+  not independent;
+* :func:`detection_probability`: probability that the ideal known-signature
+  detector (matched filter, Gaussian noise) detects a window whose
+  detectability index is given in multiples of the Neyman-Pearson limit.
+
 :func:`model_flops` is eq. (12) of the seed paper,
 :math:`C_{model} \approx \sum_l (N^l_{in} N^l_{out} + N^l_{out})`.
 """
@@ -22,7 +32,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,8 +40,11 @@ from numpy.typing import NDArray
 from fdi.exceptions import ParameterError, ShapeError
 
 __all__ = [
+    "Interval",
+    "bootstrap_interval",
     "classification_summary",
     "detection_delay",
+    "detection_probability",
     "false_alarm_rate",
     "isolation_accuracy",
     "missed_detection_rate",
@@ -172,3 +185,165 @@ def model_flops(layer_sizes: Sequence[tuple[int, int]]) -> int:
             raise ParameterError(f"layer sizes must be >= 1; found {pair!r}")
         total += n_in * n_out + n_out
     return total
+
+
+class Interval(NamedTuple):
+    """A point estimate and the bounds of its confidence interval."""
+
+    estimate: float
+    low: float
+    high: float
+
+
+def bootstrap_interval(
+    values: Any,
+    clusters: Any,
+    *,
+    n_resamples: int = 1000,
+    confidence: float = 0.95,
+    seed: int | Sequence[int] | np.random.Generator | None = 0,
+) -> Interval:
+    r"""Compute a percentile bootstrap interval of a mean of window values over clusters.
+
+    The statistic is the pooled mean :math:`\sum_w v_w / n` of the window
+    values (the accuracy when :math:`v_w` is 1 for a correct window and 0
+    otherwise).  Each resample draws as many clusters (records) as there are,
+    with replacement, and recomputes the pooled mean over all windows of the
+    drawn clusters: :math:`\sum_{c} S_c / \sum_{c} N_c` with :math:`S_c` the
+    sum and :math:`N_c` the number of windows of cluster :math:`c`.  The
+    interval is the :math:`(1 \pm \text{confidence})/2` quantiles of the
+    resampled means (the percentile interval, Efron & Tibshirani 1993,
+    ch. 13).  Resampling clusters rather than windows keeps the dependence
+    between the windows of one record (the cluster bootstrap, Davison &
+    Hinkley 1997, sec. 3.8).  To score a subset of windows, pass that subset:
+    clusters without a window in it take no part.
+
+    Parameters
+    ----------
+    values : array_like of shape (n_windows,)
+        Finite per-window values (0/1 correctness, or a probability).
+    clusters : array_like of shape (n_windows,)
+        Cluster (record) id of each window; any values ``numpy.unique`` sorts.
+    n_resamples : int
+        Number of bootstrap resamples (>= 1).
+    confidence : float
+        Coverage of the interval, in (0, 1).
+    seed : int, sequence of int, numpy.random.Generator or None
+        Seed of the resampling (``numpy.random.default_rng``).
+
+    Returns
+    -------
+    Interval
+        ``estimate`` (the pooled mean of ``values``), ``low`` and ``high``.
+
+    Raises
+    ------
+    ShapeError
+        If ``values`` and ``clusters`` are not 1-D of one length.
+    ParameterError
+        If there is no window, a value is not finite, ``n_resamples`` < 1 or
+        ``confidence`` is outside (0, 1).
+
+    References
+    ----------
+    B. Efron and R. J. Tibshirani, *An Introduction to the Bootstrap*,
+    Chapman & Hall, 1993, ch. 13 (percentile intervals).
+    A. C. Davison and D. V. Hinkley, *Bootstrap Methods and their
+    Application*, Cambridge University Press, 1997, sec. 3.8 (resampling
+    clusters of dependent observations).
+    """
+    v = np.asarray(values, dtype=float)
+    g = np.asarray(clusters)
+    if v.ndim != 1 or g.shape != v.shape:
+        raise ShapeError(
+            f"values and clusters must be 1-D of one length; found {v.shape} and {g.shape}"
+        )
+    if v.size == 0:
+        raise ParameterError("bootstrap_interval needs at least one window; found none")
+    if not np.isfinite(v).all():
+        raise ParameterError(
+            f"values must be finite; found {int((~np.isfinite(v)).sum())} non-finite value(s)"
+        )
+    if isinstance(n_resamples, bool) or not isinstance(n_resamples, int | np.integer):
+        raise ParameterError(f"n_resamples must be an int >= 1; found {n_resamples!r}")
+    if n_resamples < 1:
+        raise ParameterError(f"n_resamples must be an int >= 1; found {n_resamples!r}")
+    if not 0.0 < confidence < 1.0:
+        raise ParameterError(f"confidence must be in (0, 1); found {confidence!r}")
+    _, inv = np.unique(g, return_inverse=True)
+    inv = inv.reshape(-1)
+    sums = np.bincount(inv, weights=v)
+    counts = np.bincount(inv).astype(float)
+    k = sums.size
+    rng = np.random.default_rng(seed)
+    stats = np.empty(int(n_resamples))
+    # Chunks of resamples keep the (resamples x clusters) index array small.
+    chunk = max(1, 2_000_000 // k)
+    for start in range(0, int(n_resamples), chunk):
+        b = min(chunk, int(n_resamples) - start)
+        idx = rng.integers(0, k, size=(b, k))
+        stats[start : start + b] = sums[idx].sum(axis=1) / counts[idx].sum(axis=1)
+    alpha = 1.0 - confidence
+    lo, hi = np.quantile(stats, [alpha / 2.0, 1.0 - alpha / 2.0])
+    return Interval(float(v.mean()), float(lo), float(hi))
+
+
+def detection_probability(index: Any, *, pfa: float = 1e-3) -> NDArray[np.float64]:
+    r"""Return the ideal known-signature detector's detection probability at an index.
+
+    For a known fault signature :math:`s` in Gaussian noise of covariance
+    :math:`C`, the Neyman-Pearson detector (the matched filter) at false-alarm
+    probability :math:`P_{FA}` detects with probability
+
+    .. math:: P_D = \Phi\left(\sqrt{d^2} - z_{P_{FA}}\right),
+              \qquad d^2 = s^\top C^{-1} s,\quad z_{P_{FA}} = \Phi^{-1}(1 - P_{FA})
+
+    (Kay 1998, ch. 4: :math:`P_D = Q(Q^{-1}(P_{FA}) - \sqrt{d^2})`).  The
+    index :math:`D` is :math:`d^2` in multiples of the limit
+    :math:`d^2_* = z_{0.999}^2 \approx 9.55` (``fdi.detectability.D2_LIMIT``,
+    ``scipy.stats.norm.ppf(0.999) ** 2``), so
+    :math:`P_D = \Phi(z_{0.999} \sqrt{D} - z_{P_{FA}})`; at the default
+    :math:`P_{FA} = 10^{-3}` this is :math:`\Phi(z_{0.999} (\sqrt{D} - 1))`:
+    exactly 0.5 at :math:`D = 1`, :math:`P_{FA}` at :math:`D = 0` and 1 at
+    :math:`D = \infty`.
+
+    Parameters
+    ----------
+    index : array_like of float
+        Detectability index per window, >= 0, in multiples of the limit;
+        ``inf`` allowed; NaN (unknown) gives NaN.
+    pfa : float
+        False-alarm probability per window of the detector, in (0, 1).
+
+    Returns
+    -------
+    ndarray of float
+        :math:`P_D` per entry, the shape of ``index`` (0-d for a scalar).
+
+    Raises
+    ------
+    ParameterError
+        If an index is negative or ``pfa`` is outside (0, 1).
+
+    References
+    ----------
+    S. M. Kay, *Fundamentals of Statistical Signal Processing, Vol. II:
+    Detection Theory*, Prentice Hall, 1998, ch. 4 (deterministic signals:
+    matched filter and generalized matched filter).
+    """
+    from scipy.stats import norm
+
+    d = np.asarray(index, dtype=float)
+    if not 0.0 < pfa < 1.0:
+        raise ParameterError(f"pfa must be in (0, 1); found {pfa!r}")
+    neg = d < 0
+    if neg.any():
+        raise ParameterError(
+            f"index must be >= 0 (a multiple of the detectability limit); found "
+            f"{float(d[neg].ravel()[0])!r}"
+        )
+    z_limit = float(norm.ppf(0.999))
+    z_pfa = float(norm.ppf(1.0 - pfa))
+    with np.errstate(invalid="ignore"):
+        arg = z_limit * np.sqrt(d) - z_pfa
+    return np.asarray(norm.cdf(arg), dtype=float)

@@ -18,6 +18,8 @@ and PDF (atomically) under a fixed file stem:
 ``robustness``            accuracy nominal vs shifted conditions
 ``reconfiguration``       speed, control and diagnosis per fault class
                           (only with ``reconfiguration.json``)
+``severity``              accuracy and missed fraction vs fault severity
+                          (only with study ``severity`` in ``results.csv``)
 ========================  ====================================================
 
 A figure whose data the folder lacks is skipped with a
@@ -52,6 +54,7 @@ FIGURES: tuple[str, ...] = (
     "learning_curve",
     "robustness",
     "reconfiguration",
+    "severity",
 )
 
 

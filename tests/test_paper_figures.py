@@ -53,7 +53,8 @@ METHODS = [
     ("lstm-fnn", "learned", 0.25),
 ]
 SEEDS = (0, 1)
-STEMS = [s for s in FIGURES if s != "reconfiguration"]
+# Figures of optional studies, drawn only when their inputs exist (silently absent otherwise).
+STEMS = [s for s in FIGURES if s not in ("reconfiguration", "severity")]
 
 
 def _job(rng: np.random.Generator, err: float, n: int = 90) -> dict[str, Any]:

@@ -19,9 +19,34 @@ could change it has changed.
   10 ms; delay = end of the first window after the onset called faulty minus
   the onset) beside the reference detector's median delay on the paired runs
   (:func:`fdi.reference.reference_detector`);
+* interval metrics: every score of :data:`INTERVAL_METRICS` with a 95 %
+  percentile bootstrap interval over the test records
+  (:func:`fdi.metrics.bootstrap_interval`, 1000 resamples of the records with
+  replacement, generator seeded by ``[seed, 20]``) as ``<name>_ci_low`` and
+  ``<name>_ci_high``.  The scores beside ``accuracy`` and
+  ``missed_detection_rate`` use the test split's per-window detectability
+  index ``D`` (``split.detectability``, in multiples of the Neyman-Pearson
+  limit; NaN, or no such attribute, where it is unknown):
+  ``accuracy_detectable`` on the healthy windows and the fault windows with
+  ``D >= 1``, ``accuracy_strong`` on the fault windows with ``D >= 100``,
+  ``undetectable_fault_windows`` (the number of fault windows with ``D < 1``),
+  and the known-signature reference (``reference_accuracy``,
+  ``reference_accuracy_detectable``, ``reference_accuracy_strong``,
+  ``reference_missed_detection_rate``, ``reference_recall_class<c>``): the
+  expected score of the ideal detector that knows each fault's signature and
+  isolates perfectly once it detects, a healthy window being correct with
+  probability ``1 - 1e-3`` and a fault window with
+  :func:`fdi.metrics.detection_probability` of its index.  Where the index of
+  a fault window is unknown, these are NaN, as is any score with no window in
+  scope (``accuracy_strong`` without a fault window at ``D >= 100``);
 * ``artefacts``: the confusion matrix, ROC curves, the training history (if
-  the method keeps one) and the diagnosed-vs-true timeline of one faulty
-  test record (Figure 12).
+  the method keeps one), the diagnosed-vs-true timeline of one faulty
+  test record (Figure 12) and ``windows``, the per-window outcome on the test
+  split: lists ``record`` (record id), ``y`` (true class), ``pred``
+  (predicted class) and ``detectability`` (the index, encoded by
+  :func:`encode_index`: a finite index as a number, NaN (unknown) as
+  ``null``, infinity as the string ``"inf"``; :func:`decode_index` reads it
+  back and :func:`window_data` decodes the whole dict).
 
 Training uses the train and validation records of the data set together
 (the methods hold out their own early-stopping split; those that accept
@@ -46,11 +71,45 @@ from numpy.typing import NDArray
 
 from fdi.exceptions import ParameterError
 
-__all__ = ["Job", "load_job_dataset", "run_job"]
+__all__ = [
+    "BOOTSTRAP_RESAMPLES",
+    "DETECTABLE_AT",
+    "INTERVAL_METRICS",
+    "REFERENCE_PFA",
+    "STRONG_AT",
+    "Job",
+    "decode_index",
+    "encode_index",
+    "load_job_dataset",
+    "run_job",
+    "window_data",
+    "window_values",
+]
 
 _DELAY_HOP_S = 0.010
 _LATENCY_REPEATS = 30
 _ROC_POINTS = 60
+
+#: A fault window is detectable when its index is at least this multiple of the limit.
+DETECTABLE_AT = 1.0
+#: A fault window is strongly detectable from this multiple of the limit on.
+STRONG_AT = 100.0
+#: False-alarm probability per window of the known-signature reference detector.
+REFERENCE_PFA = 1e-3
+#: Bootstrap resamples of the test records behind every ``_ci_low``/``_ci_high``.
+BOOTSTRAP_RESAMPLES = 1000
+#: The scores that get a bootstrap interval (``<name>_ci_low``, ``<name>_ci_high``).
+INTERVAL_METRICS = (
+    "accuracy",
+    "accuracy_detectable",
+    "accuracy_strong",
+    "missed_detection_rate",
+    "reference_accuracy",
+    "reference_accuracy_detectable",
+    "reference_accuracy_strong",
+    "reference_missed_detection_rate",
+)
+_WINDOW_KEYS = ("record", "y", "pred", "detectability")
 
 
 @dataclass(frozen=True)
@@ -125,6 +184,211 @@ def _reference_delays(
         if faulty.faults:
             out[scen.index] = reference_detector(healthy_twin(ds, scen.index), faulty).delay
     return out
+
+
+def encode_index(index: Any) -> list[float | str | None]:
+    """Encode a detectability index as JSON-safe values (module docstring).
+
+    Parameters
+    ----------
+    index : array_like of float, shape (n_windows,)
+        The per-window index; NaN where unknown, ``inf`` allowed.
+
+    Returns
+    -------
+    list
+        A finite value as a float, NaN as None, ``inf`` as ``"inf"`` and
+        ``-inf`` as ``"-inf"``.
+    """
+    out: list[float | str | None] = []
+    for v in np.asarray(index, dtype=float).ravel().tolist():
+        if math.isnan(v):
+            out.append(None)
+        elif math.isinf(v):
+            out.append("inf" if v > 0 else "-inf")
+        else:
+            out.append(v)
+    return out
+
+
+def decode_index(values: Any) -> NDArray[np.float64]:
+    """Decode what :func:`encode_index` wrote (and the float forms JSON readers give).
+
+    Parameters
+    ----------
+    values : sequence
+        Numbers; None or ``"nan"`` for NaN; ``"inf"``, ``"+inf"``,
+        ``"Infinity"`` (any case) for infinity and their negatives; float NaN
+        and infinity as ``json`` reads ``NaN`` and ``Infinity``.
+
+    Returns
+    -------
+    ndarray of float, shape (n,)
+
+    Raises
+    ------
+    ParameterError
+        If an entry is neither a number, None nor a recognised string.
+    """
+    if values is None or isinstance(values, str | bytes):
+        raise ParameterError(
+            f"the detectability index must be a list; found {type(values).__name__}"
+        )
+    out = np.empty(len(values))
+    for i, v in enumerate(values):
+        if v is None:
+            out[i] = math.nan
+        elif isinstance(v, bool):
+            raise ParameterError(f"detectability entry {i} is a bool ({v!r}); expected a number")
+        elif isinstance(v, int | float | np.integer | np.floating):
+            out[i] = float(v)
+        elif isinstance(v, str):
+            try:
+                out[i] = float(v.strip().lower().replace("infinity", "inf"))
+            except ValueError:
+                raise ParameterError(
+                    f"detectability entry {i} is {v!r}; expected a number, null or 'inf'"
+                ) from None
+        else:
+            raise ParameterError(
+                f"detectability entry {i} is a {type(v).__name__}; expected a number, null "
+                "or 'inf'"
+            )
+    return out
+
+
+def window_data(artefacts: Any) -> dict[str, NDArray[Any]] | None:
+    """Decode the ``windows`` artefact of a job result; None when it has none.
+
+    Parameters
+    ----------
+    artefacts : dict
+        A result's ``artefacts`` (or the ``windows`` dict itself).
+
+    Returns
+    -------
+    dict or None
+        ``record``, ``y``, ``pred`` (int arrays) and ``detectability``
+        (float array, NaN where unknown), all of one length.
+
+    Raises
+    ------
+    ParameterError
+        If the lists differ in length or an entry cannot be decoded.
+    """
+    if not isinstance(artefacts, dict):
+        return None
+    w = artefacts.get("windows", artefacts)
+    if not isinstance(w, dict) or not all(k in w for k in ("record", "y", "pred")):
+        return None
+    n = len(w["y"])
+    det = w.get("detectability")
+    out = {
+        "record": np.asarray(w["record"], dtype=np.int64),
+        "y": np.asarray(w["y"], dtype=np.int64),
+        "pred": np.asarray(w["pred"], dtype=np.int64),
+        "detectability": np.full(n, math.nan) if det is None else decode_index(det),
+    }
+    bad = {k: v.shape[0] for k, v in out.items() if v.ndim != 1 or v.shape[0] != n}
+    if bad:
+        raise ParameterError(
+            f"the windows artefact's lists must all have {n} entries (as 'y'); found {bad}"
+        )
+    return out
+
+
+def window_values(
+    name: str, y: Any, pred: Any, index: Any
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]] | None:
+    """Return the per-window values of one score and the windows it is taken over.
+
+    The score is the mean of the returned values (module docstring); its
+    bootstrap interval resamples the records of the windows in the mask.
+
+    Parameters
+    ----------
+    name : str
+        ``accuracy``, ``missed_detection_rate``, ``false_alarm_rate``,
+        ``recall_class<c>``, ``accuracy_detectable``, ``accuracy_strong`` or
+        one of the reference scores ``reference_accuracy``,
+        ``reference_accuracy_detectable``, ``reference_accuracy_strong``,
+        ``reference_missed_detection_rate``, ``reference_recall_class<c>``.
+    y, pred : array_like of int, shape (n_windows,)
+        True and predicted class (``pred`` is not used by the reference scores).
+    index : array_like of float, shape (n_windows,)
+        Detectability index in multiples of the limit, NaN where unknown.
+
+    Returns
+    -------
+    (values, mask) or None
+        ``values`` (floats, one per window in ``mask``) and the boolean
+        ``mask`` of the windows in scope; None when the score needs the index
+        and the index of a fault window is unknown (NaN).
+
+    Raises
+    ------
+    ParameterError
+        For an unknown score name.
+    ShapeError
+        If the arrays differ in length.
+    """
+    from fdi.exceptions import ShapeError
+    from fdi.metrics import detection_probability
+
+    yt = np.asarray(y).astype(np.int64)
+    yp = np.asarray(pred)
+    d = np.asarray(index, dtype=float)
+    if yt.ndim != 1 or yp.shape != yt.shape or d.shape != yt.shape:
+        raise ShapeError(
+            f"y, pred and index must be 1-D of one length; found {yt.shape}, {yp.shape}, {d.shape}"
+        )
+    fault = yt != 0
+    reference = name.startswith("reference_")
+    base = name.removeprefix("reference_")
+    recall_of: int | None = None
+    if base.startswith("recall_class"):
+        try:
+            recall_of = int(base.removeprefix("recall_class"))
+        except ValueError:
+            raise ParameterError(
+                f"unknown score {name!r}: recall_class needs a class number"
+            ) from None
+    needs_index = reference or base in ("accuracy_detectable", "accuracy_strong")
+    if base in ("accuracy", "accuracy_detectable"):
+        mask = np.ones(yt.shape, dtype=bool)
+    elif base in ("accuracy_strong", "missed_detection_rate"):
+        mask = fault.copy()
+    elif base == "false_alarm_rate" and not reference:
+        mask = ~fault
+    elif recall_of is not None:
+        mask = yt == recall_of
+    else:
+        raise ParameterError(
+            f"unknown score {name!r}; expected accuracy, accuracy_detectable, accuracy_strong, "
+            "missed_detection_rate, false_alarm_rate or recall_class<c>, optionally prefixed "
+            "by 'reference_' (not false_alarm_rate)"
+        )
+    if needs_index:
+        if np.isnan(d[fault]).any():
+            return None
+        if base == "accuracy_detectable":
+            mask &= ~fault | (d >= DETECTABLE_AT)
+        elif base == "accuracy_strong":
+            mask &= d >= STRONG_AT
+    if reference:
+        p = np.full(yt.shape, 1.0 - REFERENCE_PFA)
+        p[fault] = detection_probability(d[fault], pfa=REFERENCE_PFA)
+        # Correct: no alarm on a healthy window, a detection (then the true class) on a fault.
+        v = 1.0 - p if base == "missed_detection_rate" else p
+    elif base == "missed_detection_rate":
+        v = (yp == 0).astype(float)
+    elif base == "false_alarm_rate":
+        v = (yp != 0).astype(float)
+    elif recall_of is not None:
+        v = (yp == recall_of).astype(float)
+    else:
+        v = (yp == yt).astype(float)
+    return np.asarray(v[mask], dtype=float), mask
 
 
 def _subsample(
@@ -236,6 +500,56 @@ def _sliding(ds: Any, est: Any, records: list[Any]) -> list[dict[str, Any]]:
     return out
 
 
+def _test_index(split: Any, n: int) -> NDArray[np.float64]:
+    """Return the split's per-window detectability index (all NaN when it has none)."""
+    det = getattr(split, "detectability", None)
+    if det is None:
+        return np.full(n, math.nan)
+    d = np.asarray(det, dtype=float)
+    if d.shape != (n,):
+        raise ParameterError(
+            f"the test split's detectability must have shape ({n},), one value per window; "
+            f"found {d.shape}"
+        )
+    return d
+
+
+def _interval_metrics(
+    y: NDArray[Any],
+    pred: NDArray[Any],
+    index: NDArray[np.float64],
+    records: NDArray[Any],
+    seed: int,
+) -> dict[str, float]:
+    """Bootstrap intervals, the detectability-dependent scores and the reference's scores."""
+    from fdi.metrics import bootstrap_interval
+
+    out: dict[str, float] = {}
+    for name in INTERVAL_METRICS:
+        got = window_values(name, y, pred, index)
+        est = lo = hi = math.nan
+        if got is not None and got[0].size:
+            v, mask = got
+            # One seed for every score: each is resampled the same way.
+            est, lo, hi = bootstrap_interval(
+                v, records[mask], n_resamples=BOOTSTRAP_RESAMPLES, seed=[seed, 20]
+            )
+        out[name] = est
+        out[f"{name}_ci_low"] = lo
+        out[f"{name}_ci_high"] = hi
+    fault = y != 0
+    unknown = bool(np.isnan(index[fault]).any())
+    out["undetectable_fault_windows"] = (
+        math.nan if unknown else float(np.sum(fault & (index < DETECTABLE_AT)))
+    )
+    for c in np.unique(y):
+        got = window_values(f"reference_recall_class{int(c)}", y, pred, index)
+        out[f"reference_recall_class{int(c)}"] = (
+            math.nan if got is None else float(np.mean(got[0]))
+        )
+    return out
+
+
 def run_job(job: Job, factory: Any) -> dict[str, Any]:
     """Train and score one job; return the JSON-serialisable result (module docstring).
 
@@ -307,6 +621,8 @@ def run_job(job: Job, factory: Any) -> dict[str, Any]:
         metrics["auc_macro"] = float(np.mean(list(roc["auc"].values())))
         for c, a in roc["auc"].items():
             metrics[f"auc_class{c}"] = a
+    index = _test_index(ds.test, len(yt))
+    metrics.update(_interval_metrics(yt, pred, index, np.asarray(ds.test.groups), job.seed))
     if job.latency:
         metrics.update(_latency(est, Xt))
     metrics.update(_flops(est))
@@ -351,6 +667,12 @@ def run_job(job: Job, factory: Any) -> dict[str, Any]:
             "roc": roc["curves"],
             "history": hist,
             "timeline": timeline,
+            "windows": {
+                "record": np.asarray(ds.test.groups).astype(int).tolist(),
+                "y": np.asarray(yt).astype(int).tolist(),
+                "pred": pred.astype(int).tolist(),
+                "detectability": encode_index(index),
+            },
         },
         "snr_db_resolved": ds.snr_db,
         "wall_time_s": time.perf_counter() - t_job,

@@ -8,7 +8,11 @@ runs once), cached under ``<out>/cache`` so an interrupted reproduction
 resumes where it stopped.  Then the tables (Markdown and CSV under
 ``<out>/tables``), the figures (the ``fdi.figures`` entry points, i.e.
 :mod:`paper_figures`, under ``<out>/figures``) and ``<out>/REPORT.md`` are
-written from the results files alone.
+written from the results files alone: the tidy rows of ``results.csv`` and,
+for the accuracies' bootstrap intervals, the per-window outcomes in
+``artefacts.json`` (:func:`fdi.bench.results.read_windows`).  Results of a
+``severity`` study (data sets ``severity-<m>``) add the severity and
+detection-limit tables and a "Severity sweep" section.
 
 ``quick=True`` applies each suite's ``[quick]`` overrides (one seed, fewer SNR
 levels and training sizes, fewer LSTM epochs): the same pipeline in about two
@@ -25,14 +29,17 @@ from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any
 
-from fdi.bench.results import manifest, read_tidy, write_results
+from fdi.bench.results import manifest, read_tidy, read_windows, write_results
 from fdi.bench.runner import run_jobs
 from fdi.bench.suite import Suite, load_suite
 from fdi.bench.tables import (
     Table,
+    Windows,
+    detection_limit_table,
     extended_table,
     learning_table,
     robustness_table,
+    severity_table,
     snr_table,
     table3,
     table4,
@@ -53,7 +60,7 @@ __all__ = [
 ]
 
 #: The suite files that ``fdi reproduce`` runs, in report order.
-STUDIES = ("table3", "snr_sweep", "learning_curve", "robustness", "extended")
+STUDIES = ("table3", "snr_sweep", "learning_curve", "robustness", "extended", "severity")
 
 #: Performance benchmarks (scripts under ``benchmarks/``) and their arguments,
 #: run one at a time after the grid so nothing else competes for the cores.
@@ -86,20 +93,43 @@ def _load_suites(suites_dir: Path, quick: bool) -> list[Suite]:
 
 
 def write_tables(
-    out: Path, rows: list[dict[str, Any]], extra: dict[str, Table] | None = None
+    out: Path,
+    rows: list[dict[str, Any]],
+    extra: dict[str, Table] | None = None,
+    *,
+    windows: Windows | None = None,
 ) -> dict[str, Table]:
-    """Write every table of the report as Markdown and CSV under ``out/tables``."""
+    """Write every table of the report as Markdown and CSV under ``out/tables``.
+
+    Parameters
+    ----------
+    out : Path
+        The results folder.
+    rows : list of dict
+        Its tidy rows (:func:`fdi.bench.results.read_tidy`).
+    extra : dict, optional
+        Further tables by name (other studies' JSON tables).
+    windows : mapping, optional
+        Per-window outcomes by job key for the accuracies' intervals; read
+        from ``out`` (:func:`fdi.bench.results.read_windows`) when not given.
+        The ``severity`` and ``detection_limit`` tables are added only when
+        the rows hold a ``severity`` study.
+    """
+    w = read_windows(out) if windows is None else windows
     tables = {
-        "table3": table3(rows, reconfiguration=_reconfiguration_cells(out, rows)),
-        "table4": table4(rows),
-        "snr_accuracy": snr_table(rows, metric="accuracy"),
+        "table3": table3(rows, reconfiguration=_reconfiguration_cells(out, rows), windows=w),
+        "table4": table4(rows, windows=w),
+        "snr_accuracy": snr_table(rows, metric="accuracy", windows=w),
         "snr_delay": snr_table(rows, metric="delay_median_s"),
         "snr_far": snr_table(rows, metric="false_alarm_rate"),
-        "learning_curve": learning_table(rows),
-        "robustness": robustness_table(rows),
-        "extended": extended_table(rows),
-        **(extra or {}),
+        "learning_curve": learning_table(rows, windows=w),
+        "robustness": robustness_table(rows, windows=w),
+        "extended": extended_table(rows, windows=w),
     }
+    if any(r["study"] == "severity" for r in rows):
+        tables["severity"] = severity_table(rows, windows=w)
+        tables["detection_limit"] = detection_limit_table(rows, windows=w)
+    tables.update(extra or {})
     tdir = out / "tables"
     tdir.mkdir(parents=True, exist_ok=True)
     for name, t in tables.items():
@@ -501,6 +531,23 @@ def _report(
         "",
         tables["extended"].markdown(),
     ]
+    if "severity" in tables:
+        lines += ["## Severity sweep", ""]
+        lines += [
+            "Each fault at a multiple of its mode's detectability limit (1 = the ideal "
+            "known-signature detector finds it with 50 % probability at 1e-3 false alarms "
+            "per window).",
+            "",
+            "### Accuracy and missed detections vs severity",
+            "",
+            tables["severity"].markdown(),
+        ]
+        if "detection_limit" in tables:
+            lines += ["### Detection limit per fault class", ""]
+            lines += [tables["detection_limit"].markdown()]
+        lines.append(
+            fig("severity", "Accuracy and missed fraction vs severity, with 95 % intervals")
+        )
     if "reconfiguration" in tables:
         lines += ["## Fault-tolerant control: reconfiguration response", ""]
         lines += [tables["reconfiguration"].markdown()]
@@ -517,7 +564,8 @@ def _report(
         "",
         "`manifest.json` holds the suite hashes, package versions, commit and machine; "
         "`results.csv`/`results.parquet` the tidy per-job metrics; `artefacts.json` the "
-        "confusion matrices, ROC curves, histories and timelines the figures use.",
+        "confusion matrices, ROC curves, histories and timelines the figures use, and the "
+        "per-window test outcomes behind the bootstrap intervals.",
         "",
     ]
     return "\n".join(lines)

@@ -4,9 +4,12 @@ Columns of the tidy table (:data:`COLUMNS`): the job's key, suite, study,
 method (registry name), label, family, preset, condition, snr_db (as given:
 a number, ``default`` or ``none``), snr_db_resolved (the level actually used),
 seed, train_records, metric and value.  The per-job artefacts (confusion
-matrices, ROC curves, training histories, timelines) stay in the cache's JSON
-files; :func:`write_results` copies them into ``artefacts.json`` so that the
-figures need only the results folder.
+matrices, ROC curves, training histories, timelines and the per-window
+outcomes ``windows``) stay in the cache's JSON files; :func:`write_results`
+copies them into ``artefacts.json`` so that the figures and tables need only
+the results folder.  :func:`read_windows` reads the per-window outcomes back,
+keyed by job key, for the tables' bootstrap intervals (the rows of
+``results.csv`` carry the key to join on).
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from typing import Any
 
 from fdi.data.record import atomic_write
 
-__all__ = ["COLUMNS", "manifest", "read_tidy", "tidy_rows", "write_results"]
+__all__ = ["COLUMNS", "manifest", "read_tidy", "read_windows", "tidy_rows", "write_results"]
 
 COLUMNS = (
     "key",
@@ -206,3 +209,54 @@ def read_tidy(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
         r["seed"] = int(r["seed"])
         r["snr_db_resolved"] = float(r["snr_db_resolved"]) if r["snr_db_resolved"] else None
     return rows
+
+
+def read_windows(path: str | os.PathLike[str]) -> dict[str, dict[str, Any]]:
+    """Read the per-window test outcomes of every job, keyed by job key.
+
+    Parameters
+    ----------
+    path : path-like
+        A results folder (its ``artefacts.json``; without one, the per-job
+        files of its ``cache`` folder), or an ``artefacts.json`` file.
+
+    Returns
+    -------
+    dict
+        Job key to the decoded ``windows`` artefact
+        (:func:`fdi.bench.jobs.window_data`: arrays ``record``, ``y``,
+        ``pred``, ``detectability``).  Jobs without one (results written
+        before the artefact existed) and unreadable files are left out, so
+        the tables fall back to the per-job interval columns for them.
+    """
+    from fdi.bench.jobs import window_data
+    from fdi.exceptions import ParameterError
+
+    p = Path(path)
+    entries: dict[str, Any] = {}
+    files = [p] if p.is_file() else [p / "artefacts.json"]
+    if not files[0].is_file() and (p / "cache").is_dir():
+        files = sorted((p / "cache").glob("*.json"))
+    for f in files:
+        if not f.is_file():
+            continue
+        try:
+            data = json.loads(f.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+            continue
+        if not isinstance(data, dict):
+            continue
+        if "key" in data and "artefacts" in data:  # one cached job
+            entries[str(data["key"])] = data
+        else:
+            entries.update({str(k): v for k, v in data.items()})
+    out: dict[str, dict[str, Any]] = {}
+    for key, entry in entries.items():
+        arte = entry.get("artefacts") if isinstance(entry, dict) else None
+        try:
+            w = window_data(arte.get("windows")) if isinstance(arte, dict) else None
+        except ParameterError:
+            w = None
+        if w is not None:
+            out[key] = w
+    return out
