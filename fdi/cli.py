@@ -161,8 +161,10 @@ def _build_parser() -> argparse.ArgumentParser:
     ds.add_argument(
         "--preset",
         required=True,
-        choices=("paper", "extended"),
-        help="paper: Table 3's four classes; extended: six classes, concurrent faults",
+        choices=("paper", "paper-small", "limit", "extended"),
+        help="paper: Table 3's four classes in the paper's regime (faults >= 10x the "
+        "detection limit); paper-small: the same, 10 records per class; limit: faults "
+        "down to and below the limit; extended: six classes, concurrent faults",
     )
     ds.add_argument("--out", required=True, help="output directory (created if missing)")
     ds.add_argument("--seed", type=int, default=0, help="data-set seed (default 0)")
@@ -181,9 +183,10 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     ds.add_argument(
         "--straddle",
-        choices=("drop", "last", "majority"),
-        default="drop",
-        help="label rule for windows across a fault onset (default drop)",
+        choices=("last", "drop", "majority"),
+        default="last",
+        help="label rule for windows across a fault onset (default last: kept, labelled "
+        "by its last sample)",
     )
     ds.add_argument("--records", action="store_true", help="also save every full record")
     ds.add_argument("--quiet", action="store_true", help="no progress bar or summary")

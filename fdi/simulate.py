@@ -334,6 +334,9 @@ def simulate(
 
                 def feedback(k: int, value: float) -> float:
                     return value + s * float(zf[k])
+
+                # Plants may run this additive-noise feedback in a compiled loop.
+                feedback.additive_noise = s * zf  # type: ignore[attr-defined]
             else:
                 chain.reset()
 

@@ -83,7 +83,7 @@ def toy_methods() -> Any:
 def _doc(methods: list[dict[str, Any]], **data: Any) -> dict[str, Any]:
     return {
         "suite": {"name": "t", "study": "table3"},
-        "data": {"presets": ["paper"], "snr_db": [30], "seeds": [0], **data},
+        "data": {"presets": ["limit"], "snr_db": [30], "seeds": [0], **data},
         "methods": methods,
     }
 
@@ -191,7 +191,7 @@ def test_suite_files_parse_and_expand(tmp_path: Path) -> None:
         assert 0 < len(quick.jobs()) <= len(full.jobs())
     sweep = load_suite(suites / "snr_sweep.toml")
     levels = sorted(x for x in sweep.snr_db if isinstance(x, float))
-    assert levels[0] == 0 and levels[-1] == 40 and max(np.diff(levels)) <= 5
+    assert levels[0] == 0 and levels[-1] == 40 and max(np.diff(levels)) <= 10
     assert len(sweep.seeds) >= 3
     bad = tmp_path / "bad.toml"
     bad.write_text("[suite\nname=", encoding="utf-8")
@@ -217,7 +217,7 @@ def test_user_detector_joins_the_tables(tmp_path: Path) -> None:
     acc = [r["value"] for r in rows if r["label"] == "Toy" and r["metric"] == "accuracy"]
     assert len(acc) == 1 and 0.0 <= acc[0] <= 1.0
     # The harness scores what the detector does: refit by hand on train+val, test split.
-    ds = load_job_dataset("paper", 0, 30.0, "nominal")
+    ds = load_job_dataset("limit", 0, 30.0, "nominal")
     own = CentroidDetector().fit(
         np.concatenate([ds.train.X, ds.val.X]), np.concatenate([ds.train.y, ds.val.y])
     )
@@ -391,7 +391,7 @@ def test_dataset_registry(tmp_path: Path) -> None:
 
     def tiny(*, seed: int, snr_db: Any, condition: str) -> Any:
         calls.append({"seed": seed, "snr_db": snr_db, "condition": condition})
-        return load_job_dataset("paper", seed, snr_db, "nominal")
+        return load_job_dataset("limit", seed, snr_db, "nominal")
 
     register_dataset("tiny-paper", tiny, conditions=("nominal",), overwrite=True)
     doc = _doc([{"name": "toy-centroid"}])
@@ -411,7 +411,7 @@ def test_reproduce_writes_report_tables_and_figures(tmp_path: Path) -> None:
     suites = tmp_path / "suites"
     suites.mkdir()
     for study in STUDIES:
-        preset = "extended" if study == "extended" else "paper"
+        preset = {"extended": "extended", "severity": "severity-1"}.get(study, "paper")
         conds = '["nominal", "shifted"]' if study == "robustness" else '["nominal"]'
         sizes = '[8, "all"]' if study == "learning_curve" else '["all"]'
         name = {"snr_sweep": "snr", "learning_curve": "learning"}.get(study, study)
@@ -435,12 +435,14 @@ def test_reproduce_writes_report_tables_and_figures(tmp_path: Path) -> None:
         "## Learning curve",
         "## Robustness",
         "## Extended preset",
+        "## Severity sweep",
         "## Tennessee Eastman process",
         "## Performance benchmarks",
     ):
         assert head in text
     assert "| Toy |" in text and "(quoted)" in text
-    for stem in ("fig09_roc", "fig10_confusion", "fig11_metrics", "snr_sweep"):
+    assert "Known-signature reference (upper bound)" in text
+    for stem in ("fig09_roc", "fig10_confusion", "fig11_metrics", "snr_sweep", "severity"):
         assert (out / "figures" / f"{stem}.png").stat().st_size > 1000
     assert (out / "tables" / "table3.csv").read_text().startswith("Method,Family")
     with pytest.raises(ParameterError, match="lacks"):

@@ -469,14 +469,14 @@ def test_simulate_plot_in_missing_directory_leaves_nothing(
         ),
         (["dataset", "--out", "d"], "error: the following arguments are required: --preset"),
         (
-            ["dataset", "--preset", "paper", "--out", "d", "--condition", "drifted"],
+            ["dataset", "--preset", "limit", "--out", "d", "--condition", "drifted"],
             "error: argument --condition: invalid choice: 'drifted'",
         ),
         (
-            ["dataset", "--preset", "paper", "--out", "d", "--straddle", "first"],
+            ["dataset", "--preset", "limit", "--out", "d", "--straddle", "first"],
             "error: argument --straddle: invalid choice: 'first'",
         ),
-        (["dataset", "--preset", "paper"], "error: the following arguments are required: --out"),
+        (["dataset", "--preset", "limit"], "error: the following arguments are required: --out"),
         (["train"], "error: argument COMMAND: invalid choice: 'train'"),
         ([], "error: the following arguments are required: COMMAND"),
     ],
@@ -585,7 +585,7 @@ def dataset_run(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(fdi.data.presets, "make_dataset", capture)
         with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-            rc = main(["dataset", "--preset", "paper", "--out", str(out)])
+            rc = main(["dataset", "--preset", "limit", "--out", str(out)])
     assert len(made) == 1
     return {
         "rc": rc,
@@ -615,7 +615,7 @@ def test_dataset_writes_four_files(dataset_run: dict[str, Any]) -> None:
     assert dataset_run["rc"] == 0, dataset_run["stderr"]
     assert _files(dataset_run["out"]) == DATASET_FILES
     man = json.loads((dataset_run["out"] / "manifest.json").read_text())
-    assert man["preset"] == "paper"
+    assert man["preset"] == "limit"
     assert man["seed"] == 0
     assert man["snr_db"] == 30.0
     assert man["versions"]["fdi-lab"] == fdi.__version__
@@ -656,7 +656,7 @@ def test_dataset_quiet(
     dataset_run: dict[str, Any],
 ) -> None:
     out = tmp_path / "q"
-    rc, stdout, err = _run(["dataset", "--preset", "paper", "--out", str(out), "--quiet"], capsys)
+    rc, stdout, err = _run(["dataset", "--preset", "limit", "--out", str(out), "--quiet"], capsys)
     assert rc == 0, err
     assert stdout == "" and err == ""
     assert fake_make_dataset[0]["progress"] is False
@@ -671,12 +671,12 @@ def test_dataset_quiet(
 @pytest.mark.parametrize(
     ("extra", "expected"),
     [
-        ([], {"seed": 0, "snr_db": "default", "condition": "nominal", "straddle": "drop"}),
+        ([], {"seed": 0, "snr_db": "default", "condition": "nominal", "straddle": "last"}),
         (["--noiseless"], {"snr_db": None}),
         (["--snr-db", "20"], {"snr_db": 20.0}),
         (
-            ["--seed", "7", "--condition", "shifted", "--straddle", "last"],
-            {"seed": 7, "condition": "shifted", "straddle": "last"},
+            ["--seed", "7", "--condition", "shifted", "--straddle", "drop"],
+            {"seed": 7, "condition": "shifted", "straddle": "drop"},
         ),
     ],
 )
@@ -688,11 +688,11 @@ def test_dataset_passes_options(
     expected: dict[str, Any],
 ) -> None:
     rc, _, err = _run(
-        ["dataset", "--preset", "paper", "--out", str(tmp_path / "o"), "--quiet", *extra], capsys
+        ["dataset", "--preset", "limit", "--out", str(tmp_path / "o"), "--quiet", *extra], capsys
     )
     assert rc == 0, err
     (call,) = fake_make_dataset
-    assert call["preset"] == "paper"
+    assert call["preset"] == "limit"
     for key, value in expected.items():
         assert call[key] == value, key
 
@@ -702,7 +702,7 @@ def test_dataset_noiseless_with_snr_is_an_error(
 ) -> None:
     out = tmp_path / "o"
     rc, stdout, err = _run(
-        ["dataset", "--preset", "paper", "--out", str(out), "--noiseless", "--snr-db", "20"],
+        ["dataset", "--preset", "limit", "--out", str(out), "--noiseless", "--snr-db", "20"],
         capsys,
     )
     assert rc == 2
@@ -715,7 +715,7 @@ def test_dataset_noiseless_with_snr_is_an_error(
 def test_dataset_negative_seed(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "o"
     rc, _, err = _run(
-        ["dataset", "--preset", "paper", "--out", str(out), "--seed", "-1", "--quiet"], capsys
+        ["dataset", "--preset", "limit", "--out", str(out), "--seed", "-1", "--quiet"], capsys
     )
     assert rc == 2
     _assert_error_line(err, "dataset", "seed must be a non-negative int; found -1")
@@ -725,7 +725,7 @@ def test_dataset_negative_seed(tmp_path: Path, capsys: pytest.CaptureFixture[str
 def test_dataset_snr_nan(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "o"
     rc, _, err = _run(
-        ["dataset", "--preset", "paper", "--out", str(out), "--snr-db", "nan", "--quiet"], capsys
+        ["dataset", "--preset", "limit", "--out", str(out), "--snr-db", "nan", "--quiet"], capsys
     )
     assert rc == 2
     _assert_error_line(err, "dataset", "snr_db must be finite; found nan")
@@ -738,7 +738,7 @@ def test_dataset_out_under_a_file(
     blocker = tmp_path / "blocker"
     blocker.write_text("x")
     rc, _, err = _run(
-        ["dataset", "--preset", "paper", "--out", str(blocker / "ds"), "--quiet"], capsys
+        ["dataset", "--preset", "limit", "--out", str(blocker / "ds"), "--quiet"], capsys
     )
     assert rc == 2
     _assert_error_line(err, "dataset", f"--out: cannot create directory '{blocker / 'ds'}'")
@@ -753,7 +753,7 @@ def test_dataset_interrupt(
 
     monkeypatch.setattr(fdi.data.presets, "make_dataset", interrupted)
     out = tmp_path / "o"
-    rc, _, err = _run(["dataset", "--preset", "paper", "--out", str(out), "--quiet"], capsys)
+    rc, _, err = _run(["dataset", "--preset", "limit", "--out", str(out), "--quiet"], capsys)
     assert rc == 130
     assert err.strip() == "fdi dataset: interrupted; no partial output was left"
     assert not out.exists()

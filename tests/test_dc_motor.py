@@ -185,3 +185,28 @@ def test_params_replace_and_ctms_preset():
     p = dataclasses.replace(DCMotorParams(), R=0.5)
     assert DCMotor(p).params.R == 0.5
     assert DCMotor("ctms").params.L == 0.5
+
+
+def test_compiled_pi_loop_equals_the_python_loop():
+    from fdi.reconfiguration.pid import PIDController
+
+    class PlainPI(PIDController):
+        """A subclass: the plant then runs the interpreted loop."""
+
+    motor = DCMotor()
+    fault = Fault(kind="actuator", target="drive", mode="loss", magnitude=0.2, onset=0.3)
+    recs = []
+    for cls in (PIDController, PlainPI):
+        base = motor.speed_controller(FS)
+        ctrl = cls(
+            kp=base.kp, ki=base.ki, kd=base.kd, fs=base.fs, u_min=base.u_min, u_max=base.u_max
+        )
+        recs.append(
+            simulate(
+                motor, duration=0.6, fs=FS, faults=[fault], snr_db=30, seed=5, controller=ctrl
+            )
+        )
+    fast, slow = recs
+    np.testing.assert_array_equal(fast.y, slow.y)
+    np.testing.assert_array_equal(fast.u, slow.u)
+    assert fast.meta["noise_std"] == slow.meta["noise_std"]

@@ -39,7 +39,7 @@ REGISTRY_VARIANTS = {
 
 @pytest.fixture(scope="module")
 def paper():
-    return make_dataset("paper", seed=0)
+    return make_dataset("limit", seed=0)
 
 
 @pytest.fixture(scope="module")

@@ -92,7 +92,7 @@ def record(request: pytest.FixtureRequest, records: dict[str, Record]) -> Record
 
 @pytest.fixture(scope="module")
 def dataset() -> Dataset:
-    return make_dataset("paper", seed=0)
+    return make_dataset("limit", seed=0)
 
 
 @pytest.fixture(scope="module")
@@ -436,7 +436,7 @@ def test_dataset_split_files_match(dataset: Dataset, saved_dataset: Path, split:
 
 def test_dataset_manifest_matches(dataset: Dataset, saved_dataset: Path) -> None:
     man = json.loads((saved_dataset / "manifest.json").read_text())
-    assert man["preset"] == "paper"
+    assert man["preset"] == "limit"
     assert man["seed"] == 0
     assert man["condition"] == "nominal"
     assert man["snr_db"] == 30.0

@@ -167,22 +167,20 @@ def load_job_dataset(preset: str, seed: int, snr_db: float | str | None, conditi
 def _reference_delays(
     preset: str, seed: int, snr_db: float | str | None, condition: str
 ) -> dict[int, float]:
-    """Reference-detector delay of every faulty test record (paired healthy re-run)."""
-    from fdi.data import healthy_twin
-    from fdi.data.presets import PRESETS
+    """Reference-detector delay of every faulty test record, on the split's paired runs."""
     from fdi.reference import reference_detector
 
     ds = load_job_dataset(preset, seed, snr_db, condition)
     out: dict[int, float] = {}
-    # The reference test needs measurement noise and a simulator to re-run the
-    # healthy twin: the DC-motor presets only.
-    if ds.snr_db is None or preset not in PRESETS:
+    paired = getattr(ds.test, "paired", ())
+    # The reference test needs measurement noise and the paired fault-free runs,
+    # which the data set carries (none for data sets without them).
+    if ds.snr_db is None or len(paired) != len(ds.test.records):
         return out
-    # The split's records are in the order of its scenarios.
-    test_scen = [s for s in ds.scenarios if s.split == "test"]
-    for scen, faulty in zip(test_scen, ds.test.records, strict=True):
-        if faulty.faults:
-            out[scen.index] = reference_detector(healthy_twin(ds, scen.index), faulty).delay
+    ids = [int(g) for g in dict.fromkeys(ds.test.groups.tolist())]
+    for rid, faulty, twin in zip(ids, ds.test.records, paired, strict=True):
+        if faulty.faults and twin is not None:
+            out[rid] = reference_detector(twin, faulty).delay
     return out
 
 

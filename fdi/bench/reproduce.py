@@ -369,18 +369,15 @@ def make_figures(
 
 def write_examples(out: Path, *, preset: str = "paper", seed: int = 0) -> Path:
     """Save one test record per class (Figure 7's signals) as ``out/examples.json``."""
-    from fdi.bench.jobs import load_job_dataset
+    from fdi.data.presets import PRESETS, example_records
+    from fdi.faults import CLASS_NAMES
 
-    ds = load_job_dataset(preset, seed, "default", "nominal")
-    picked: dict[int, Any] = {}
-    for rec in ds.test.records:
-        c = int(rec.labels.max())
-        picked.setdefault(c, rec)
+    picked = example_records(preset, seed=seed)
     data = {
         "preset": preset,
         "seed": seed,
-        "snr_db": ds.snr_db,
-        "class_names": list(ds.class_names),
+        "snr_db": PRESETS[preset].snr_db,
+        "class_names": list(CLASS_NAMES[: max(PRESETS[preset].classes) + 1]),
         "records": {
             str(c): {
                 "fs": rec.fs,

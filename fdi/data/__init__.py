@@ -2,13 +2,16 @@
 
 * :class:`Record` and its safe ``.npz`` format (:func:`save_record`, :func:`load_record`);
 * :func:`window_record`: windows with a documented straddling rule;
-* :func:`make_dataset`: the ``paper`` and ``extended`` presets, split by record.
+* :func:`make_dataset`: the ``paper``, ``paper-small``, ``limit`` and ``extended``
+  presets, split by record, every window with its detectability index
+  (:mod:`fdi.detectability`, :mod:`fdi.data.motor_nuisance`).
 """
 
 from __future__ import annotations
 
 from fdi.data.presets import (
     FAULT_RANGES,
+    PAPER_RANGES,
     PRESETS,
     Dataset,
     Scenario,
@@ -21,6 +24,7 @@ from fdi.data.windows import STRADDLE_RULES, Windows, window_channels, window_re
 
 __all__ = [
     "FAULT_RANGES",
+    "PAPER_RANGES",
     "PRESETS",
     "STRADDLE_RULES",
     "Dataset",

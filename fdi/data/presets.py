@@ -11,7 +11,7 @@
     10x above the detection limit (:data:`PAPER_RANGES`); sensor faults are
     drawn on the channels where they are observable.
 ``paper-small``
-    The same regime with 15 records per class (quick runs).
+    The same regime with 10 records per class (quick runs).
 ``limit``
     The hard regime: the scenarios the ``paper`` preset drew before it was
     sized to the paper's regime (60 records, 12 healthy and 16 per fault
@@ -68,6 +68,7 @@ from fdi.faults import CLASS_NAMES, Fault
 
 __all__ = [
     "FAULT_RANGES",
+    "example_records",
     "PAPER_RANGES",
     "PRESETS",
     "Dataset",
@@ -235,8 +236,8 @@ _EXTENDED = _PresetSpec(
     concurrent=0.25,
 )
 
-#: The paper's regime with a quarter of the records (15 per class), for quick runs.
-_PAPER_SMALL = dataclasses.replace(_PAPER, records_per_class={0: 15, 1: 15, 2: 15, 3: 15})
+#: The paper's regime with a sixth of the records (10 per class), for quick runs.
+_PAPER_SMALL = dataclasses.replace(_PAPER, records_per_class={0: 10, 1: 10, 2: 10, 3: 10})
 
 #: The data-set presets by name.
 PRESETS: dict[str, _PresetSpec] = {
@@ -603,6 +604,36 @@ def _simulate_scenario(spec: _PresetSpec, scen: Scenario, snr_db: float | None) 
         seed=scen.seed,
         **kwargs,
     )
+
+
+def example_records(
+    preset: str, *, seed: int = 0, snr_db: float | None = None, split: str = "test"
+) -> dict[int, Record]:
+    """Simulate the first record of each class of a preset's split, and only those.
+
+    The records are those :func:`make_dataset` would give for the same
+    arguments (same scenarios and seeds), without simulating the rest.
+
+    Parameters
+    ----------
+    preset : str
+        A name of :data:`PRESETS`.
+    seed : int
+        The data set's seed.
+    snr_db : float, optional
+        Measurement SNR in dB; default the preset's.
+    split : {"train", "val", "test"}
+        Which split's records.
+    """
+    check_choice("preset", preset, tuple(PRESETS))
+    check_choice("split", split, _SPLITS)
+    spec = PRESETS[preset]
+    snr = spec.snr_db if snr_db is None else check_finite_number("snr_db", snr_db)
+    out: dict[int, Record] = {}
+    for scen in _scenarios(spec, preset, int(seed), "nominal"):
+        if scen.split == split and scen.record_class not in out:
+            out[scen.record_class] = _simulate_scenario(spec, scen, snr)
+    return out
 
 
 def healthy_twin(dataset: Dataset, record_index: int) -> Record:

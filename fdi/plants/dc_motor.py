@@ -94,6 +94,61 @@ def _open_loop(
         i_k = i_n
 
 
+@numba.njit(cache=True)
+def _closed_loop_pid(
+    i0: float,
+    w0: float,
+    reference: NDArray[np.float64],
+    noise: NDArray[np.float64],
+    gains: NDArray[np.float64],
+    state: NDArray[np.float64],
+    v_cmd: NDArray[np.float64],
+    eff: NDArray[np.float64],
+    bias: NDArray[np.float64],
+    vbus: NDArray[np.float64],
+    vnom: float,
+    load: NDArray[np.float64],
+    group: NDArray[np.int64],
+    Phi: NDArray[np.float64],
+    Gam: NDArray[np.float64],
+    xs: NDArray[np.float64],
+    v_w: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled; equal to PIDController.update in the loop (tested)
+    kp, ki, kd, h, u_min, u_max, n_filter, t_track = gains
+    integral, derivative, y_prev, u_last = state
+    i_k, w_k = i0, w0
+    for k in range(v_cmd.size):
+        xs[k, 0] = i_k
+        xs[k, 1] = w_k
+        r = reference[k]
+        y = w_k + noise[k]
+        if math.isnan(y):
+            y = r if math.isnan(y_prev) else y_prev
+        e = r - y
+        if kd > 0.0:
+            tf = kd / (kp * n_filter) if kp > 0 else h
+            dy = 0.0 if math.isnan(y_prev) else y - y_prev
+            derivative = (tf * derivative - kd * dy) / (tf + h)
+        v = kp * e + integral + derivative
+        vc = min(max(v, u_min), u_max)
+        integral += ki * h * e
+        if math.isfinite(t_track):
+            integral += h / t_track * (vc - v)
+        y_prev = y
+        u_last = vc
+        v_cmd[k] = vc
+        vb = vbus[k]
+        va = (vc * eff[k] + bias[k]) * vb / vnom
+        va = min(max(va, -vb), vb)
+        v_w[k] = va
+        g = group[k]
+        tl = load[k]
+        i_n = Phi[g, 0, 0] * i_k + Phi[g, 0, 1] * w_k + Gam[g, 0, 0] * va + Gam[g, 0, 1] * tl
+        w_k = Phi[g, 1, 0] * i_k + Phi[g, 1, 1] * w_k + Gam[g, 1, 0] * va + Gam[g, 1, 1] * tl
+        i_k = i_n
+    state[0], state[1], state[2], state[3] = integral, derivative, y_prev, u_last
+
+
 @dataclass(frozen=True)
 class DCMotorParams:
     """Parameters of a permanent-magnet DC motor and its drive.
@@ -542,7 +597,59 @@ class DCMotor(Plant):
                 xs,
                 v_w,
             )
-        for k in range(0 if closed or stuck else n, n):
+        noise = getattr(feedback, "additive_noise", None)
+        fast_pid = (
+            closed
+            and not stuck
+            and noise is not None
+            and type(controller) is PIDController
+            and controller.hold_band_ is None
+        )
+        if fast_pid:
+            # Closed loop with a PI(D) on the noisy speed: the same recursion, compiled.
+            assert controller is not None and reference is not None
+            state = np.array(
+                [
+                    controller.integral_,
+                    controller.derivative_,
+                    np.nan if controller.y_prev_ is None else controller.y_prev_,
+                    controller.u_,
+                ]
+            )
+            _closed_loop_pid(
+                i_k,
+                w_k,
+                np.ascontiguousarray(reference, dtype=float),
+                np.ascontiguousarray(noise, dtype=float),
+                np.array(
+                    [
+                        controller.kp,
+                        controller.ki,
+                        controller.kd,
+                        1.0 / controller.fs,
+                        controller.u_min,
+                        controller.u_max,
+                        controller.n_filter,
+                        controller.tracking_time,
+                    ]
+                ),
+                state,
+                v_cmd,
+                np.asarray(eff, dtype=float),
+                np.asarray(bias, dtype=float),
+                np.asarray(vbus, dtype=float),
+                float(vnom),
+                np.ascontiguousarray(load, dtype=float),
+                group.astype(np.int64),
+                np.ascontiguousarray(Phi[:, K - 1]),
+                np.ascontiguousarray(Gam[:, K - 1]),
+                xs,
+                v_w,
+            )
+            controller.integral_, controller.derivative_ = float(state[0]), float(state[1])
+            controller.y_prev_ = float(state[2])
+            controller.u_ = float(state[3])
+        for k in range(0 if (closed and not fast_pid) or stuck else n, n):
             xs[k, 0] = i_k
             xs[k, 1] = w_k
             if closed:
