@@ -90,6 +90,8 @@ PHYSICS_FEATURES: tuple[str, ...] = (
     "corr_v_i",
     "corr_v_w",
     "corr_i_w",
+    "bus_dev",
+    "bus_std",
 )
 
 #: Closed-loop tracking features (present when ``channel_names`` has ``"setpoint"``).
@@ -394,6 +396,10 @@ class WindowFeatures(TransformerMixin, BaseEstimator):
         Pearson correlations over the window of :math:`(\hat v_w, i)`,
         :math:`(\hat v_w, \omega)` and :math:`(i, \omega)`; 0 where a signal
         is constant over the window.
+    ``bus_dev``, ``bus_std``
+        The measured supply against its rating: :math:`\overline{V_{bus}} / V_n - 1`
+        and the standard deviation of :math:`V_{bus} / V_n` over the window
+        (the drive's supply is nominally constant at :math:`V_n`).
     ``ch<c>_slope``
         Least-squares slope (per second) of every channel in ``channels``.
     ``track_err_mean``, ``track_err_std``
@@ -626,7 +632,8 @@ class WindowFeatures(TransformerMixin, BaseEstimator):
         fs = float(self.fs)
         i = filled[:, :, ix["current"]]
         w = filled[:, :, ix["speed"]]
-        v_hat = filled[:, :, ix["voltage_cmd"]] * filled[:, :, ix["voltage"]] / p.V_rated
+        vbus = filled[:, :, ix["voltage"]]
+        v_hat = filled[:, :, ix["voltage_cmd"]] * vbus / p.V_rated
         d = _derivative(np.stack([i, w], axis=2), fs, int(self.deriv_window))
         used = p.R * i + p.Ke * w + p.L * d[:, :, 0]
         series = np.stack(
@@ -648,6 +655,8 @@ class WindowFeatures(TransformerMixin, BaseEstimator):
             _corr(v_hat, i),
             _corr(v_hat, w),
             _corr(i, w),
+            vbus.mean(axis=1) / p.V_rated - 1.0,
+            vbus.std(axis=1) / p.V_rated,
         ]
         slopes = _ls_slope(filled[:, :, self.channels_], fs)
         cols += [slopes[:, j] for j in range(len(self.channels_))]

@@ -88,6 +88,9 @@ LITERATURE = (
     ("Seed paper, hybrid LSTM-FNN (claimed)", "98.4", "< 15"),
 )
 
+#: The presets of the paper's Table 3 regime (``paper-small`` is its quick-run size).
+PAPER_PRESETS = ("paper", "paper-small")
+
 _CLASS_NAMES = ("healthy", "actuator", "sensor", "mechanical", "electrical", "software")
 
 
@@ -526,7 +529,7 @@ def table3(
     windows : mapping, optional
         Per-window outcomes by job key (:func:`fdi.bench.results.read_windows`).
     """
-    where = {"study": "table3", "preset": "paper", "condition": "nominal"}
+    where = {"study": "table3", "preset": PAPER_PRESETS, "condition": "nominal"}
     mk = _metrics_by_key(rows)
     labels = _labels(rows, **where)
     w0 = {**where, "snr": default_snr}
@@ -640,7 +643,12 @@ def table4(
     rows: Sequence[dict[str, Any]], *, default_snr: float = 30.0, windows: Windows | None = None
 ) -> Table:
     """Put our measured accuracy and latency beside the literature the paper quotes."""
-    where = {"study": "table3", "preset": "paper", "condition": "nominal", "snr": default_snr}
+    where = {
+        "study": "table3",
+        "preset": PAPER_PRESETS,
+        "condition": "nominal",
+        "snr": default_snr,
+    }
     mk = _metrics_by_key(rows)
     out = []
     for lab in _labels(rows, **where):
@@ -676,7 +684,7 @@ def snr_table(
     where the detectability index is known, a last row gives the
     known-signature reference's accuracy.
     """
-    where = {"study": "snr", "preset": "paper", "condition": "nominal"}
+    where = {"study": "snr", "preset": PAPER_PRESETS, "condition": "nominal"}
     mk = _metrics_by_key(rows)
     levels = sorted(
         {

@@ -68,12 +68,12 @@ from fdi.faults import CLASS_NAMES, Fault
 
 __all__ = [
     "FAULT_RANGES",
-    "example_records",
     "PAPER_RANGES",
     "PRESETS",
     "Dataset",
     "Scenario",
     "Split",
+    "example_records",
     "make_dataset",
 ]
 
