@@ -88,6 +88,7 @@ import itertools
 import json
 import math
 import os
+import weakref
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -124,6 +125,20 @@ except ImportError:  # pragma: no cover
 
 #: dtype of the streaming kernels (the trained weights are float32).
 _STREAM_DTYPE = np.float32
+
+#: Double-precision copies of fitted networks for :meth:`LSTMFNN.predict_proba`,
+#: keyed by the fitted network (a refit makes a new one; the estimator's own
+#: attributes are left as they are).
+_DOUBLE_NETS: weakref.WeakKeyDictionary[nn.Module, nn.Module] = weakref.WeakKeyDictionary()
+
+
+def _double_net(net: nn.Module) -> nn.Module:
+    """Return the float64 copy of ``net`` (made once per fitted network)."""
+    twin = _DOUBLE_NETS.get(net)
+    if twin is None:
+        twin = copy.deepcopy(net).double().eval()
+        _DOUBLE_NETS[net] = twin
+    return twin
 
 #: Added to the variance before the square root of ``window_stats`` (a
 #: constant channel, e.g. the open-loop setpoint, has variance 0, where the
@@ -954,10 +969,12 @@ class LSTMFNN(ClassifierMixin, BaseEstimator):
         ndarray of shape (n_windows, n_classes)
         """
         check_is_fitted(self, "model_")
-        Z = torch.from_numpy(self._prepare(self._windows(X, reset=False)))
+        Z = torch.from_numpy(self._prepare(self._windows(X, reset=False)).astype(np.float64))
+        # In double precision, so that a window's probabilities do not depend on the
+        # other windows of the batch (float32 kernels round by batch layout).
         with self._Threads(self.n_threads), torch.inference_mode():
-            logits = self.model_(Z)
-            p = torch.softmax(logits.double(), dim=-1)
+            logits = _double_net(self.model_)(Z)
+            p = torch.softmax(logits, dim=-1)
         return p.numpy().copy()
 
     def predict(self, X: Any) -> NDArray[Any]:

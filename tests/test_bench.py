@@ -192,7 +192,8 @@ def test_suite_files_parse_and_expand(tmp_path: Path) -> None:
     sweep = load_suite(suites / "snr_sweep.toml")
     levels = sorted(x for x in sweep.snr_db if isinstance(x, float))
     assert levels[0] == 0 and levels[-1] == 40 and max(np.diff(levels)) <= 10
-    assert len(sweep.seeds) >= 3
+    assert len(sweep.seeds) >= 1  # one data-set seed; intervals come from the test records
+    assert len(load_suite(suites / "table3.toml").seeds) >= 3
     bad = tmp_path / "bad.toml"
     bad.write_text("[suite\nname=", encoding="utf-8")
     with pytest.raises(ParameterError, match="not valid TOML"):
@@ -210,14 +211,16 @@ def test_job_key_depends_on_configuration_only() -> None:
 
 # ------------------------------------------------------------------ runs
 def test_user_detector_joins_the_tables(tmp_path: Path) -> None:
-    suite = parse_suite(_doc([{"name": "toy-centroid"}, {"name": "rule-threshold"}]))
+    suite = parse_suite(
+        _doc([{"name": "toy-centroid"}, {"name": "rule-threshold"}], presets=["paper-small"])
+    )
     summary = run_suite(suite, tmp_path, progress=False)
     assert [r[0] for r in summary.rows] == ["Toy", "Rule-based"]
     rows = read_tidy(tmp_path)
     acc = [r["value"] for r in rows if r["label"] == "Toy" and r["metric"] == "accuracy"]
     assert len(acc) == 1 and 0.0 <= acc[0] <= 1.0
     # The harness scores what the detector does: refit by hand on train+val, test split.
-    ds = load_job_dataset("limit", 0, 30.0, "nominal")
+    ds = load_job_dataset("paper-small", 0, 30.0, "nominal")
     own = CentroidDetector().fit(
         np.concatenate([ds.train.X, ds.val.X]), np.concatenate([ds.train.y, ds.val.y])
     )

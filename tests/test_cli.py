@@ -644,7 +644,7 @@ def test_dataset_prints_summary(dataset_run: dict[str, Any]) -> None:
 
 
 def test_dataset_shows_progress(dataset_run: dict[str, Any]) -> None:
-    assert "paper records" in dataset_run["stderr"]
+    assert "limit records" in dataset_run["stderr"]
     assert "60/60" in dataset_run["stderr"]
     assert "error" not in dataset_run["stderr"]
 

@@ -672,8 +672,8 @@ def test_window_record_full_length_is_allowed(record: Record) -> None:
 @pytest.mark.parametrize(
     ("args", "kwargs", "match"),
     [
-        (("tep",), {}, r"preset must be one of 'paper', 'extended'; found 'tep'"),
-        (("Paper",), {}, r"preset must be one of 'paper', 'extended'; found 'Paper'"),
+        (("tep",), {}, r"preset must be one of 'paper', 'paper-small', 'limit', 'extended'; found 'tep'"),
+        (("Paper",), {}, r"preset must be one of 'paper', 'paper-small', 'limit', 'extended'; found 'Paper'"),
         (
             ("paper",),
             {"condition": "drifted"},
@@ -690,7 +690,7 @@ def test_window_record_full_length_is_allowed(record: Record) -> None:
         (
             ("paper",),
             {"straddle": "middle"},
-            r"straddle must be one of 'drop', 'last', 'majority'; found 'middle'",
+            r"straddle must be one of 'last', 'drop', 'majority'; found 'middle'",
         ),
     ],
 )

@@ -423,8 +423,10 @@ def test_dataset_save_writes_four_files(saved_dataset: Path) -> None:
 def test_dataset_split_files_match(dataset: Dataset, saved_dataset: Path, split: str) -> None:
     s = getattr(dataset, split)
     with np.load(saved_dataset / f"{split}.npz", allow_pickle=False) as data:
-        assert set(data.files) == {"header", "X", "y", "Y", "groups", "start", "closed_loop"}
-        for key in ("X", "y", "Y", "groups", "start", "closed_loop"):
+        assert set(data.files) == {
+            "header", "X", "y", "Y", "groups", "start", "closed_loop", "detectability"
+        }
+        for key in ("X", "y", "Y", "groups", "start", "closed_loop", "detectability"):
             got, want = data[key], getattr(s, key)
             assert got.dtype == want.dtype, key
             assert got.tobytes() == want.tobytes(), key

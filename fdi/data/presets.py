@@ -13,10 +13,9 @@
 ``paper-small``
     The same regime with 10 records per class (quick runs).
 ``limit``
-    The hard regime: the scenarios the ``paper`` preset drew before it was
-    sized to the paper's regime (60 records, 12 healthy and 16 per fault
-    class, 70/15/15), with faults from :data:`FAULT_RANGES`, which reach down
-    to and below the detection limit.  ``make_dataset("limit", severity=m)``
+    The hard regime: 60 records (12 healthy, 16 per fault class, 70/15/15)
+    with faults from :data:`FAULT_RANGES`, which reach down to and below the
+    detection limit, on all five sensor channels.  ``make_dataset("limit", severity=m)``
     rescales every fault to ``m`` times the limit (the severity sweep).
 ``extended``
     Six classes (adds 4 electrical and 5 software), 82 records of 2 s (12
@@ -487,8 +486,8 @@ def _draw_fault(
 
 
 def _scenarios(spec: _PresetSpec, preset: str, seed: int, condition: str) -> list[Scenario]:
-    # ``limit`` draws exactly the scenarios the ``paper`` preset drew before it
-    # became the paper's regime, so results on the hard regime stay comparable.
+    # ``limit`` draws from the random streams keyed "paper": the scenario set of
+    # fdi-lab 0.1's paper preset, so its results compare with that release's.
     name = "paper" if preset == "limit" else preset
     rng = np.random.default_rng([seed, zlib.crc32(name.encode())])
     out: list[Scenario] = []
