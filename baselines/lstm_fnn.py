@@ -140,6 +140,7 @@ def _double_net(net: nn.Module) -> nn.Module:
         _DOUBLE_NETS[net] = twin
     return twin
 
+
 #: Added to the variance before the square root of ``window_stats`` (a
 #: constant channel, e.g. the open-loop setpoint, has variance 0, where the
 #: square root has no derivative).

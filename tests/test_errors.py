@@ -672,8 +672,16 @@ def test_window_record_full_length_is_allowed(record: Record) -> None:
 @pytest.mark.parametrize(
     ("args", "kwargs", "match"),
     [
-        (("tep",), {}, r"preset must be one of 'paper', 'paper-small', 'limit', 'extended'; found 'tep'"),
-        (("Paper",), {}, r"preset must be one of 'paper', 'paper-small', 'limit', 'extended'; found 'Paper'"),
+        (
+            ("tep",),
+            {},
+            r"preset must be one of 'paper', 'paper-small', 'limit', 'extended'; found 'tep'",
+        ),
+        (
+            ("Paper",),
+            {},
+            r"preset must be one of 'paper', 'paper-small', 'limit', 'extended'; found 'Paper'",
+        ),
         (
             ("paper",),
             {"condition": "drifted"},

@@ -424,7 +424,14 @@ def test_dataset_split_files_match(dataset: Dataset, saved_dataset: Path, split:
     s = getattr(dataset, split)
     with np.load(saved_dataset / f"{split}.npz", allow_pickle=False) as data:
         assert set(data.files) == {
-            "header", "X", "y", "Y", "groups", "start", "closed_loop", "detectability"
+            "header",
+            "X",
+            "y",
+            "Y",
+            "groups",
+            "start",
+            "closed_loop",
+            "detectability",
         }
         for key in ("X", "y", "Y", "groups", "start", "closed_loop", "detectability"):
             got, want = data[key], getattr(s, key)

@@ -607,13 +607,14 @@ class DCMotor(Plant):
         )
         if fast_pid:
             # Closed loop with a PI(D) on the noisy speed: the same recursion, compiled.
-            assert controller is not None and reference is not None
+            assert isinstance(controller, PIDController) and reference is not None
+            pid = controller
             state = np.array(
                 [
-                    controller.integral_,
-                    controller.derivative_,
-                    np.nan if controller.y_prev_ is None else controller.y_prev_,
-                    controller.u_,
+                    pid.integral_,
+                    pid.derivative_,
+                    np.nan if pid.y_prev_ is None else pid.y_prev_,
+                    pid.u_,
                 ]
             )
             _closed_loop_pid(
@@ -623,14 +624,14 @@ class DCMotor(Plant):
                 np.ascontiguousarray(noise, dtype=float),
                 np.array(
                     [
-                        controller.kp,
-                        controller.ki,
-                        controller.kd,
-                        1.0 / controller.fs,
-                        controller.u_min,
-                        controller.u_max,
-                        controller.n_filter,
-                        controller.tracking_time,
+                        pid.kp,
+                        pid.ki,
+                        pid.kd,
+                        1.0 / pid.fs,
+                        pid.u_min,
+                        pid.u_max,
+                        pid.n_filter,
+                        pid.tracking_time,
                     ]
                 ),
                 state,
@@ -646,9 +647,9 @@ class DCMotor(Plant):
                 xs,
                 v_w,
             )
-            controller.integral_, controller.derivative_ = float(state[0]), float(state[1])
-            controller.y_prev_ = float(state[2])
-            controller.u_ = float(state[3])
+            pid.integral_, pid.derivative_ = float(state[0]), float(state[1])
+            pid.y_prev_ = float(state[2])
+            pid.u_ = float(state[3])
         for k in range(0 if (closed and not fast_pid) or stuck else n, n):
             xs[k, 0] = i_k
             xs[k, 1] = w_k
