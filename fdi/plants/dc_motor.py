@@ -63,6 +63,34 @@ __all__ = ["PRESETS", "DCMotor", "DCMotorParams", "DCMotorStepper"]
 _RPM = 2.0 * math.pi / 60.0
 
 
+@numba.njit(cache=True, inline="always")
+def _drive_and_step(
+    k: int,
+    vc: float,
+    i_k: float,
+    w_k: float,
+    eff: NDArray[np.float64],
+    bias: NDArray[np.float64],
+    vbus: NDArray[np.float64],
+    vnom: float,
+    load: NDArray[np.float64],
+    group: NDArray[np.int64],
+    Phi: NDArray[np.float64],
+    Gam: NDArray[np.float64],
+    v_w: NDArray[np.float64],
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """Drive voltage for command ``vc`` at sample ``k`` and one exact ZOH step of (i, w)."""
+    vb = vbus[k]
+    va = (vc * eff[k] + bias[k]) * vb / vnom
+    va = min(max(va, -vb), vb)
+    v_w[k] = va
+    g = group[k]
+    tl = load[k]
+    i_n = Phi[g, 0, 0] * i_k + Phi[g, 0, 1] * w_k + Gam[g, 0, 0] * va + Gam[g, 0, 1] * tl
+    w_n = Phi[g, 1, 0] * i_k + Phi[g, 1, 1] * w_k + Gam[g, 1, 0] * va + Gam[g, 1, 1] * tl
+    return i_n, w_n
+
+
 @numba.njit(cache=True)
 def _open_loop(
     i0: float,
@@ -83,15 +111,9 @@ def _open_loop(
     for k in range(v_cmd.size):
         xs[k, 0] = i_k
         xs[k, 1] = w_k
-        vb = vbus[k]
-        va = (v_cmd[k] * eff[k] + bias[k]) * vb / vnom
-        va = min(max(va, -vb), vb)
-        v_w[k] = va
-        g = group[k]
-        tl = load[k]
-        i_n = Phi[g, 0, 0] * i_k + Phi[g, 0, 1] * w_k + Gam[g, 0, 0] * va + Gam[g, 0, 1] * tl
-        w_k = Phi[g, 1, 0] * i_k + Phi[g, 1, 1] * w_k + Gam[g, 1, 0] * va + Gam[g, 1, 1] * tl
-        i_k = i_n
+        i_k, w_k = _drive_and_step(
+            k, v_cmd[k], i_k, w_k, eff, bias, vbus, vnom, load, group, Phi, Gam, v_w
+        )
 
 
 @numba.njit(cache=True)
@@ -137,15 +159,9 @@ def _closed_loop_pid(
         y_prev = y
         u_last = vc
         v_cmd[k] = vc
-        vb = vbus[k]
-        va = (vc * eff[k] + bias[k]) * vb / vnom
-        va = min(max(va, -vb), vb)
-        v_w[k] = va
-        g = group[k]
-        tl = load[k]
-        i_n = Phi[g, 0, 0] * i_k + Phi[g, 0, 1] * w_k + Gam[g, 0, 0] * va + Gam[g, 0, 1] * tl
-        w_k = Phi[g, 1, 0] * i_k + Phi[g, 1, 1] * w_k + Gam[g, 1, 0] * va + Gam[g, 1, 1] * tl
-        i_k = i_n
+        i_k, w_k = _drive_and_step(
+            k, vc, i_k, w_k, eff, bias, vbus, vnom, load, group, Phi, Gam, v_w
+        )
     state[0], state[1], state[2], state[3] = integral, derivative, y_prev, u_last
 
 
