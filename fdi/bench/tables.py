@@ -533,6 +533,8 @@ def table3(
     mk = _metrics_by_key(rows)
     labels = _labels(rows, **where)
     w0 = {**where, "snr": default_snr}
+    # The lower-SNR columns take Table 3's own runs at those levels, else the SNR sweep's.
+    low_snr = {**where, "study": ("table3", "snr")}
     out = []
     for lab in labels:
         handled = []
@@ -555,8 +557,8 @@ def table3(
                 _fmt(_values(rows, lab, "latency_median_us", **w0), digits=0, pm=False)
                 + " / "
                 + _fmt(_values(rows, lab, "latency_p99_us", **w0), digits=0, pm=False),
-                _interval_cell(rows, mk, windows, lab, {**where, "snr": 15.0}),
-                _interval_cell(rows, mk, windows, lab, {**where, "snr": 10.0}),
+                _interval_cell(rows, mk, windows, lab, {**low_snr, "snr": 20.0}),
+                _interval_cell(rows, mk, windows, lab, {**low_snr, "snr": 10.0}),
                 ", ".join(handled) or "none",
                 (reconfiguration or {}).get(lab, "not measured"),
                 flops,
@@ -577,7 +579,7 @@ def table3(
             "Undetectable fault windows",
             "Macro-F1",
             "Latency median / p99 (µs)",
-            "Accuracy 15 dB",
+            "Accuracy 20 dB",
             "Accuracy 10 dB",
             "Fault types handled (recall ≥ 0.5)",
             "Control reconfiguration",
@@ -591,7 +593,8 @@ def table3(
         "detector finds them with at least 50 % probability at 1e-3 false alarms per "
         "window); undetectable fault windows: those below it, summed over seeds. "
         f"{REFERENCE_LABEL}: that detector's expected accuracy with perfect isolation, from "
-        "the index alone. Latency: one window, warm process, perf_counter_ns.",
+        "the index alone. The 20 and 10 dB columns pool Table 3's and the SNR sweep's runs "
+        "at those levels. Latency: one window, warm process, perf_counter_ns.",
     )
 
 
