@@ -1,4 +1,4 @@
-"""Learned comparison baselines (SVM, kNN, PatternNet, LSTM-FNN); filled by a later issue.
+"""Learned comparison baselines: SVM, kNN, PatternNet and the hybrid LSTM-FNN.
 
 This package imports :mod:`fdi`; :mod:`fdi` never imports it.
 """

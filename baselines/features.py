@@ -40,6 +40,7 @@ __all__ = [
     "VIBRATION_FEATURES",
     "SampleVector",
     "WindowFeatures",
+    "check_model_features",
     "fill_missing",
     "resolve_motor",
 ]
@@ -110,6 +111,38 @@ _PHYSICS_NEEDS: tuple[str, ...] = ("current", "voltage", "speed", "voltage_cmd")
 #: Regularisation of the ratio features, as a fraction of the rated value of
 #: the denominator: ``a / b`` is computed as ``a b / (b**2 + (eps rated)**2)``.
 _RATIO_EPS = 0.01
+
+
+def check_model_features(physics: Any, residuals: Any, features: str, ndim: int) -> bool:
+    """Say whether model features are asked for; refuse them where they cannot be computed.
+
+    Parameters
+    ----------
+    physics, residuals
+        The estimator's ``physics`` and ``residuals`` parameters.
+    features : str
+        The estimator's ``features`` parameter.
+    ndim : int
+        Dimensions of the training input (3 for windows).
+
+    Returns
+    -------
+    bool
+        True when ``physics`` or ``residuals`` is set.
+
+    Raises
+    ------
+    ParameterError
+        If they are set for anything but 3-D windows with ``features="window"``.
+    """
+    wanted = physics is not None or residuals not in (False, None)
+    if wanted and (features != "window" or ndim != 3):
+        raise ParameterError(
+            "physics and residuals are features of 3-D windows with features='window'; "
+            f"found physics={physics!r}, residuals={residuals!r} with "
+            f"features={features!r} and {ndim}-D input"
+        )
+    return wanted
 
 
 def resolve_motor(motor: Any) -> DCMotorParams:

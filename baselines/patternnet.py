@@ -89,6 +89,7 @@ from baselines.features import (
     SampleVector,
     WindowFeatures,
     _motor_json,
+    check_model_features,
     resolve_motor,
 )
 from fdi.exceptions import ParameterError, ShapeError
@@ -704,9 +705,6 @@ class PatternNet(ClassifierMixin, BaseEstimator):
                 f"physics must be None or one of {PHYSICS}; found {self.physics!r}"
             )
 
-    def _uses_model_features(self) -> bool:
-        return self.physics is not None or self.residuals not in (False, None)
-
     def _window_features(self) -> WindowFeatures:
         return WindowFeatures(
             channels=list(self.channels),
@@ -720,15 +718,7 @@ class PatternNet(ClassifierMixin, BaseEstimator):
     def _features_2d(self, X: Any, *, fit: bool) -> NDArray[np.float64]:
         """Turn the input into the network's raw feature matrix."""
         if fit:
-            if self._uses_model_features() and (
-                self.features != "window" or not self._is_windows(X)
-            ):
-                raise ParameterError(
-                    "physics and residuals are features of 3-D windows with "
-                    f"features='window'; found physics={self.physics!r}, "
-                    f"residuals={self.residuals!r} with features={self.features!r} and "
-                    f"{np.ndim(X)}-D input"
-                )
+            check_model_features(self.physics, self.residuals, self.features, np.ndim(X))
             if not self._is_windows(X):
                 self.transformer_: SampleVector | WindowFeatures | None = None
                 self.input_ndim_ = 2

@@ -58,6 +58,7 @@ from baselines.features import (
     WindowFeatures,
     _check_windows,
     _motor_json,
+    check_model_features,
     resolve_motor,
 )
 from fdi.exceptions import ParameterError, ShapeError
@@ -161,13 +162,7 @@ class _StaticClassifier(ClassifierMixin, BaseEstimator):
         if self.features not in _FEATURES:
             raise ParameterError(f"features must be one of {_FEATURES}; found {self.features!r}")
         ndim = self._ndim(X)
-        model_features = self.physics is not None or self.residuals not in (False, None)
-        if model_features and (self.features != "window" or ndim == 2):
-            raise ParameterError(
-                "physics and residuals are features of 3-D windows with features='window'; "
-                f"found physics={self.physics!r}, residuals={self.residuals!r} with "
-                f"features={self.features!r} and {ndim}-D input"
-            )
+        check_model_features(self.physics, self.residuals, self.features, ndim)
         if ndim == 2:
             X, y = validate_data(self, X, y, dtype=np.float64)  # sets n_features_in_, names
             self.features_ = None

@@ -30,21 +30,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--snr-db", type=float, default=30.0)
     ap.add_argument("--target", type=float, default=10.0, help="multiple of the limit")
     args = ap.parse_args(argv)
-    rows: dict[str, list[tuple[float, float, float]]] = defaultdict(list)
+    rows: dict[str, list[tuple[float, float]]] = defaultdict(list)
     for seed in args.seeds:
         ds = make_dataset(args.preset, seed=seed, snr_db=args.snr_db)
         for split in (ds.train, ds.val, ds.test):
-            for rec in split.records:
-                if not rec.faults:
-                    continue
-                f = rec.faults[0]
-                idx = int(rec.meta.get("record_index", -1))
-                del idx
-                g = split.groups[np.searchsorted(np.unique(split.groups), 0)]
-                del g
-            for r in np.unique(split.groups):
+            # The split's records are in the order of their (ascending) ids.
+            for r, rec in zip(np.unique(split.groups), split.records, strict=True):
                 sel = split.groups == r
-                rec = split.records[list(np.unique(split.groups)).index(r)]
                 if not rec.faults:
                     continue
                 f = rec.faults[0]
@@ -55,9 +47,8 @@ def main(argv: list[str] | None = None) -> None:
                 key = f"{f.kind}/{f.target if f.kind == 'sensor' else ''}/{f.mode}".replace(
                     "//", "/"
                 )
-                loop = "closed" if rec.reference is not None else "open"
                 mag = abs(f.magnitude) if f.magnitude is not None else math.nan
-                rows[key].append((float(np.min(after)), mag, float(loop == "closed")))
+                rows[key].append((float(np.min(after)), mag))
     print(
         f"{'mode':34s} {'n':>3s} {'min':>9s} {'p10':>9s} {'median':>9s}  "
         f"{'|m| range':>15s}  low for p10>={args.target:g}x"

@@ -24,7 +24,7 @@ from baselines.features import (
     fill_missing,
     resolve_motor,
 )
-from fdi.data import window_record
+from fdi.data import window_channels, window_record
 from fdi.exceptions import ParameterError, ShapeError
 from fdi.plants.dc_motor import PRESETS, DCMotor, DCMotorParams
 from fdi.simulate import simulate
@@ -393,7 +393,7 @@ def test_vibration_order_analysis_recovers_offset_imbalance_and_defect(seed):
     # A vibration synthesised from the measured speed: offset c0, 1x amplitude
     # g * A rho^2 with a random phase, defect-order amplitude B * A |rho|, no noise.
     X, parts = motor_windows(n=3, seed=seed)
-    w, t = parts["w"], parts["t"]
+    w = parts["w"]
     theta = np.concatenate(
         [np.zeros((3, 1)), np.cumsum(0.5 * (w[:, 1:] + w[:, :-1]), axis=1) / FS], axis=1
     )
@@ -416,4 +416,8 @@ def test_vibration_order_analysis_recovers_offset_imbalance_and_defect(seed):
         f["phys_vib_bearing"], ratio(ab, P.vib_imbalance * rho[:, 0], eps), rtol=1e-6
     )
     np.testing.assert_allclose(f["phys_vib_rest_ratio"], 0.0, atol=1e-6)
-    del t
+
+
+def test_dc_motor_channels_are_the_window_layout():
+    rec = simulate(DCMotor(), duration=0.05, fs=FS, seed=0)
+    assert window_channels(rec) == DC_MOTOR_CHANNELS

@@ -290,7 +290,7 @@ def run_reconfiguration(out: Path, *, quick: bool) -> Path:
 
 
 def _criteria_table(crit: dict[int, dict[str, Any]], names: dict[int, str]) -> Table:
-    """Return the issue's acceptance numbers per class (:func:`~fdi.reconfiguration.criteria`)."""
+    """Return the acceptance numbers per class (:func:`~fdi.reconfiguration.criteria`)."""
 
     def f(x: Any, pct: bool = False) -> str:
         x = float(x) if x is not None else math.nan

@@ -31,8 +31,8 @@ Protocol (the usual one; Chiang, Russell & Braatz 2001, ch. 8, after a warm-up)
   :math:`|\text{hourly mean}|` about 1-1.5) by about 30 h; 36 h keeps a
   margin.  Without the warm-up this transient dominated the healthy training
   data (it inflated the PCA covariance) and the first 8 h of every faulty
-  run were not normal operation.  (Issue 7; the runs before it had no
-  warm-up and are other cache entries.)  ``Record.t``, ``onset_h`` and
+  run were not normal operation.  (Runs without a warm-up are other cache
+  entries.)  ``Record.t``, ``onset_h`` and
   ``meta["shutdown_h"]`` count from the recording start: the disturbance
   acts from ``warmup_h + onset_h`` of simulated time.  A 48-h record with
   its 36-h warm-up (84 h simulated) took 6.2 s on one core here.
@@ -53,7 +53,7 @@ Protocol (the usual one; Chiang, Russell & Braatz 2001, ch. 8, after a warm-up)
   integrate with the elapsed time, and on healthy, IDV 1, 4 and 6 runs the
   9-s loop gave measurement and XMV standard deviations within 4 % of the
   1.8-s loop and the same IDV 6 shutdown time (15.44 h against 15.49 h;
-  runs without warm-up, measured before issue 7).
+  measured on runs without a warm-up).
   Pass ``control_interval_h=0.0005`` for Ricker's period.
 * a run that trips the plant's shutdown limits (IDV 6 does, about 7.5 h after
   its onset) ends at its last sample before the trip; ``meta["shutdown_h"]``

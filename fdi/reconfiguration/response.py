@@ -407,11 +407,11 @@ def response_table(rows: Sequence[dict[str, Any]]) -> str:
 def criteria(
     rows: Sequence[dict[str, Any]], diagnoser: str | None = None
 ) -> dict[int, dict[str, Any]]:
-    """Return the issue's acceptance numbers per fault class (medians over seeds).
+    """Return the acceptance numbers per fault class (medians over seeds).
 
     For each class with a fault: ``cut`` = 1 - IAE(reconfigure) / IAE(none)
-    (the issue asks >= 0.8 for sensor and actuator faults), ``ratio_oracle``
-    = IAE(reconfigure) / IAE(oracle) (asks <= 2), and the same two on the
+    (the target is >= 0.8 for sensor and actuator faults), ``ratio_oracle``
+    = IAE(reconfigure) / IAE(oracle) (target <= 2), and the same two on the
     excess IAE over the paired fault-free run (``cut_excess``,
     ``ratio_oracle_excess``; NaN where the denominator is not positive, e.g.
     an oracle on a virtual sensor that tracks better than the healthy
