@@ -117,6 +117,7 @@ References
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Sequence
 from typing import Any
 
@@ -593,6 +594,28 @@ class OnlineDiagnoser:
         0 when no alarm, else the isolated class (or -1).
     onset_ : int or None
         Sample index of the first alarm since the last reset.
+
+    Notes
+    -----
+    Input rules of :meth:`update`, the same on the fused and the generic
+    path, and the same as the batch path (``residuals`` of the generators,
+    then the detectors' ``decision_function``):
+
+    * ``u`` holds the ``n_inputs`` known inputs of the generators' models,
+      ``y`` the ``n_outputs`` measurements, in the models' order: 1-D arrays
+      or sequences of that length (a scalar where the length is 1).  Any
+      other shape raises :class:`~fdi.exceptions.ShapeError` naming ``u`` or
+      ``y``.
+    * A non-finite entry of ``y`` (NaN or +-inf) is a lost sample: every
+      generator predicts over it without correcting, and every detector
+      statistic, the alarm pattern and the decision hold.  This is the rule
+      of the generators' ``update`` and of a batch ``residuals`` over
+      samples with non-finite ``Y``.
+    * ``u`` is commanded, not measured: a NaN or inf in it raises
+      :class:`~fdi.exceptions.ParameterError` naming ``u`` (the batch
+      ``residuals`` refuses a non-finite ``U`` too), before any state
+      changes, so the diagnoser goes on as if the sample had not been
+      offered.
     """
 
     def __init__(
@@ -630,6 +653,10 @@ class OnlineDiagnoser:
                 "fused=True needs linear residual generators and CUSUM detectors with "
                 "scale='fit' or 'none' (and numba); found another combination"
             )
+        model = getattr(self.generators[0], "model_", None)
+        self._sizes: tuple[int, int] | None = (
+            None if model is None else (len(model.inputs), len(model.outputs))
+        )
         self.reset()
 
     def reset(self) -> OnlineDiagnoser:
@@ -671,12 +698,40 @@ class OnlineDiagnoser:
         return np.concatenate(parts)
 
     def update(self, u: Any, y: Any) -> int:
-        """Process one sample; return the current decision (0 healthy, else the class)."""
+        """Process one sample; return the current decision (0 healthy, else the class).
+
+        Parameters
+        ----------
+        u : array_like of shape (n_inputs,)
+            Known inputs of the sample, finite.
+        y : array_like of shape (n_outputs,)
+            Measurements of the sample; a NaN or inf entry marks a lost sample.
+
+        Returns
+        -------
+        int
+            0 when no detector alarms, else the isolated class (-1 when not
+            isolated).
+
+        Raises
+        ------
+        ShapeError
+            If ``u`` or ``y`` does not hold one value per model input or output.
+        ParameterError
+            If ``u`` holds a NaN or inf.
+        """
         fused = self._fused
+        key: Any = None
         if fused is not None:
-            alarm = fused.update(u, y)
+            code = fused.update(u, y)  # the alarm pattern's bits (0: no alarm)
+            alarm = code > 0
             pattern = fused.pattern
+            if fused.bits:
+                key = code
         else:
+            if self._sizes is not None:
+                u = _check_input(u, self._sizes[0])
+                y = _sample("y", y, self._sizes[1])
             pattern = self.pattern_
             for i, (g, d) in enumerate(zip(self.generators, self.detectors, strict=True)):
                 score = d.update(np.atleast_1d(g.update(u, y)))
@@ -693,7 +748,8 @@ class OnlineDiagnoser:
         if self.signature is None:
             self.fault_class_ = UNKNOWN_CLASS
         else:
-            key = pattern.tobytes()  # few distinct patterns: isolate each once
+            if key is None:
+                key = pattern.tobytes()  # few distinct patterns: isolate each once
             cls = self._isolated.get(key)
             if cls is None:
                 cls = self._isolated[key] = int(isolate_class(pattern, self.signature))
@@ -717,10 +773,17 @@ class _FusedChain:
 
         self.parts = parts
         self.nu, self.ny = parts[0]["nu"], parts[0]["ny"]
+        self._u_buf, self._y_buf = np.empty(self.nu), np.empty(self.ny)
+        self._fill_u, self._fill_y = _filler(self.nu), _filler(self.ny)
         nr = sum(p["nr"] for p in parts)
-        self.xi = np.zeros(sum(p["F"].shape[0] for p in parts))
-        self.g = np.zeros(2 * nr)
+        nxi = sum(p["F"].shape[0] for p in parts)
+        # One buffer for the filter states and the CUSUM statistics: one kernel argument.
+        self.state = np.zeros(nxi + 2 * nr)
+        self.xi, self.g = self.state[:nxi], self.state[nxi:]
         self.pattern = np.zeros(len(parts), dtype=np.bool_)
+        #: Whether a step's code is the pattern's bit mask (bit i: generator i alarms),
+        #: which then serves as its key; with more generators the code is only > 0.
+        self.bits = len(parts) <= _MAX_BITS
         self.started = False
         self._step = _compile_chain(
             F=block_diag(*[p["F"] for p in parts]),
@@ -735,6 +798,7 @@ class _FusedChain:
             h=np.array([p["h"] for p in parts]),
             owner=np.concatenate([np.full(p["nr"], i) for i, p in enumerate(parts)]),
             nu=self.nu,
+            ny=self.ny,
         )
 
     @classmethod
@@ -781,20 +845,128 @@ class _FusedChain:
         self.pattern[:] = False
         self.started = False
 
-    def update(self, u: Any, y: Any) -> bool:
-        if type(u) is not np.ndarray:
-            u = np.asarray(u, dtype=float)
-        if type(y) is not np.ndarray:
-            y = np.asarray(y, dtype=float)
+    def update(self, u: Any, y: Any) -> int:
+        """Run one step; return the alarm pattern's code (0: no alarm; see ``bits``).
+
+        ``u`` and ``y`` follow the rules of :class:`OnlineDiagnoser`.
+        """
+        # Fast path: the kernel is compiled for contiguous float64 vectors only (the
+        # dispatcher refuses anything else with a TypeError) and returns -2 for a wrong
+        # length and -1 for a non-finite u, before any state changes.  Every refusal
+        # goes to the checked path, which converts or raises.
+        if self.started:
+            # A sequence is copied into a preallocated vector by unpacking: a wrong
+            # length or a non-number raises, and the checked path says what was wrong.
+            uk, yk = u, y
+            try:
+                if type(uk) is not np.ndarray:
+                    self._fill_u(self._u_buf, uk)
+                    uk = self._u_buf
+                if type(yk) is not np.ndarray:
+                    self._fill_y(self._y_buf, yk)
+                    yk = self._y_buf
+                code = self._step(uk, yk, self.state, self.pattern)
+            except (TypeError, ValueError):
+                code = -3
+            if code >= 0:
+                return int(code)
+        return self._checked_update(u, y)
+
+    def _checked_update(self, u: Any, y: Any) -> int:
+        """Run the step with every input rule checked in Python (first sample, odd input)."""
+        u = np.array(_check_input(u, self.nu), dtype=np.float64, order="C")
+        y = np.array(_sample("y", y, self.ny), dtype=np.float64, order="C")
         if not self.started:
-            self.xi[:] = np.concatenate(
-                [p["gen"]._initial_state(u.astype(float), y.astype(float)) for p in self.parts]
-            )
+            self.xi[:] = np.concatenate([p["gen"]._initial_state(u, y) for p in self.parts])
             self.started = True
-        return bool(self._step(u, y, self.xi, self.g, self.pattern))
+        return int(self._step(u, y, self.state, self.pattern))
+
+
+#: Most generators whose alarm pattern fits the bits of the kernel's int64 result.
+_MAX_BITS = 62
+
+
+def _filler(n: int) -> Any:
+    """Return ``fill(buf, values)``, which writes ``n`` values into ``buf`` by unpacking.
+
+    Unpacking raises ``ValueError`` for another number of values and ``TypeError``
+    for a non-iterable; element assignment raises for a non-number.
+    """
+
+    def fill1(b: NDArray[np.float64], v: Any) -> None:
+        (b[0],) = v
+
+    def fill2(b: NDArray[np.float64], v: Any) -> None:
+        b[0], b[1] = v
+
+    def fill3(b: NDArray[np.float64], v: Any) -> None:
+        b[0], b[1], b[2] = v
+
+    def fill4(b: NDArray[np.float64], v: Any) -> None:
+        b[0], b[1], b[2], b[3] = v
+
+    def fill_n(b: NDArray[np.float64], v: Any) -> None:
+        if len(v) != n:
+            raise ValueError("wrong length")
+        b[:] = v
+
+    return {1: fill1, 2: fill2, 3: fill3, 4: fill4}.get(n, fill_n)
+
+
+def _sample(name: str, value: Any, n: int) -> NDArray[np.float64]:
+    """Return one streaming sample as a float array ``(n,)`` (a scalar counts for n = 1)."""
+    what = "inputs" if name == "u" else "outputs"
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(
+            f"{name} must hold {n} numbers (one per model {what[:-1]}); found "
+            f"{type(value).__name__} {value!r}"
+        ) from exc
+    if a.shape == (n,):
+        return a
+    if a.ndim == 0 and n == 1:
+        return a.reshape(1)
+    found = f"length {a.shape[0]}" if a.ndim == 1 else f"shape {a.shape}"
+    raise ShapeError(
+        f"Incompatible dimensions of {name}; expected ({n},), one value per model "
+        f"{what[:-1]}, but found {found}"
+    )
+
+
+def _check_input(u: Any, n: int) -> NDArray[np.float64]:
+    """Return the known inputs of one sample, checked: shape ``(n,)`` and finite."""
+    u = _sample("u", u, n)
+    if not np.all(np.isfinite(u)):
+        raise ParameterError(
+            f"u must be finite (the known inputs, commanded, not measured); found {u.tolist()}"
+        )
+    return u
+
+
+#: Compiled steps by their constants: diagnosers built on the same fitted chain
+#: share one kernel (a compilation takes seconds, a step microseconds).
+_KERNELS: OrderedDict[tuple[Any, ...], Any] = OrderedDict()
+_KERNELS_KEPT = 32
 
 
 def _compile_chain(**c: Any) -> Any:
+    """Return the fused step, the chain's matrices compiled in as constants (cached)."""
+    key = tuple(
+        (name, np.shape(v), np.asarray(v).dtype.str, np.asarray(v).tobytes())
+        for name, v in sorted(c.items())
+    )
+    step = _KERNELS.get(key)
+    if step is None:
+        step = _KERNELS[key] = _build_kernel(**c)
+        if len(_KERNELS) > _KERNELS_KEPT:
+            _KERNELS.popitem(last=False)
+    else:
+        _KERNELS.move_to_end(key)
+    return step
+
+
+def _build_kernel(**c: Any) -> Any:
     """Compile the fused step with the chain's matrices as constants (numba closure)."""
     import numba
 
@@ -802,14 +974,32 @@ def _compile_chain(**c: Any) -> Any:
     loc, inv_scale, drift, h = c["loc"], c["inv_scale"], c["drift"], c["h"]
     owner = c["owner"].astype(np.int64)
     nu = int(c["nu"])
+    ny_model = int(c["ny"])
     nx, nr = F.shape[0], H.shape[0]
     n_gen = h.shape[0]
+    if n_gen <= _MAX_BITS:
+        weight = np.array([1 << p for p in range(n_gen)], dtype=np.int64)
+    else:
+        weight = np.ones(n_gen, dtype=np.int64)
 
-    @numba.njit(cache=False)
-    def step(u, y, xi, g, pattern):  # type: ignore[no-untyped-def]
+    vec = numba.types.Array(numba.float64, 1, "C")
+    sample = numba.types.Array(numba.float64, 1, "A")
+    flags = numba.types.Array(numba.boolean, 1, "C")
+
+    @numba.njit(numba.int64(sample, sample, vec, flags), cache=False)
+    def step(u, y, state, pattern):  # type: ignore[no-untyped-def]
+        # The pattern's code (bit p: generator p alarms; 0: no alarm); nothing changes
+        # for -2 (a wrong length) and -1 (a non-finite known input).
+        if u.shape[0] != nu or y.shape[0] != ny_model:
+            return -2
+        xi = state[:nx]
+        g = state[nx:]
+        for k in range(nu):
+            if u[k] - u[k] != 0.0:  # NaN or +-inf
+                return -1
         ny = y.shape[0]
         for j in range(ny):
-            if y[j] != y[j]:  # lost sample: predict only, statistics hold
+            if y[j] - y[j] != 0.0:  # NaN or +-inf: lost sample, predict only, statistics hold
                 new = np.empty(nx)
                 for i in range(nx):
                     s = 0.0
@@ -819,10 +1009,11 @@ def _compile_chain(**c: Any) -> Any:
                         s += Gm[i, k] * u[k]
                     new[i] = s
                 xi[:] = new
-                alarm = False
+                code = 0
                 for p in range(n_gen):
-                    alarm = alarm or pattern[p]
-                return alarm
+                    if pattern[p]:
+                        code += weight[p]
+                return code
         r = np.empty(nr)
         for i in range(nr):
             s = 0.0
@@ -846,7 +1037,6 @@ def _compile_chain(**c: Any) -> Any:
         xi[:] = new
         for p in range(n_gen):
             pattern[p] = False
-        alarm = False
         for i in range(nr):
             z = (r[i] - loc[i]) * inv_scale[i]
             gp = g[2 * i] + z - drift[i]
@@ -856,7 +1046,10 @@ def _compile_chain(**c: Any) -> Any:
             o = owner[i]
             if g[2 * i] > h[o] or g[2 * i + 1] > h[o]:
                 pattern[o] = True
-                alarm = True
-        return alarm
+        code = 0
+        for p in range(n_gen):
+            if pattern[p]:
+                code += weight[p]
+        return code
 
     return step

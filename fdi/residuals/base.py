@@ -238,7 +238,11 @@ class ResidualGenerator(BaseEstimator):
         return U, Y
 
     def _check_sample(self, u: Any, y: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Validate one streaming sample (a NaN in ``y`` is allowed: a lost sample)."""
+        """Validate one streaming sample (a NaN in ``y`` is allowed: a lost sample).
+
+        ``u`` must be finite, as ``U`` of :meth:`_check_signals`: the streaming
+        and the batch path accept the same known inputs.
+        """
         m = self.model_
         u = np.asarray(u, dtype=float).reshape(-1)
         y = np.asarray(y, dtype=float).reshape(-1)
@@ -249,6 +253,10 @@ class ResidualGenerator(BaseEstimator):
         if y.shape != (len(m.outputs),):
             raise ShapeError(
                 f"Incompatible dimensions of y; expected ({len(m.outputs)},) but found {y.shape}"
+            )
+        if not np.all(np.isfinite(u)):
+            raise ParameterError(
+                f"u must be finite (the known inputs); found NaN or inf in {u.tolist()}"
             )
         return u, y
 
@@ -362,7 +370,7 @@ class LinearResidualGenerator(ResidualGenerator):
     def update(self, u: Any, y: Any) -> NDArray[np.float64]:
         """Run one step; return the residual ``(n_residuals,)``.
 
-        A lost sample (NaN in ``y``) gives a NaN residual, sets ``missing_`` and
+        A lost sample (NaN or inf in ``y``) gives a NaN residual, sets ``missing_`` and
         propagates the internal state by prediction only.
         """
         self._check_fitted()
