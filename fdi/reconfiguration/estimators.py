@@ -117,7 +117,10 @@ class StateEstimate:
     observer, and the estimate :math:`\hat x_{k|k}` of sample :math:`k`
     *before* the command :math:`u_k` is known: a loop calls :meth:`correct`
     with the measurement, chooses :math:`u_k`, then calls :meth:`predict`.  A
-    lost sample (NaN in ``y``) skips the measurement update.
+    lost sample (NaN or inf in ``y``) skips the measurement update; the
+    command given to :meth:`predict` must be finite
+    (:class:`~fdi.exceptions.ParameterError` otherwise, the estimate
+    unchanged).
 
     Parameters
     ----------
@@ -202,6 +205,8 @@ class StateEstimate:
             raise ShapeError(
                 f"Incompatible dimensions of u; expected ({self.B.shape[1]},) but found {u.shape}"
             )
+        if not np.all(np.isfinite(u)):
+            raise ParameterError(f"u must be finite (the command applied); found {u.tolist()}")
         self.x_ = self.A @ self.x_ + self.B @ u
         return self.x_
 
@@ -238,7 +243,9 @@ class EffectivenessRLS:
         P_k = \frac{(1 - K_k \varphi_k) P_{k-1}}{\lambda}.
 
     Samples with :math:`|v_k| <` ``min_voltage`` carry no information and are
-    skipped (no forgetting either).  :meth:`restart` re-estimates from the
+    skipped (no forgetting either), and so are pairs with a NaN or inf
+    current, speed, voltage or load (lost readings: no state changes but
+    the sample count).  :meth:`restart` re-estimates from the
     samples since a diagnosed onset (ordinary least squares over the kept
     regression pairs), the reset of a change-triggered RLS.
 
@@ -318,7 +325,9 @@ class EffectivenessRLS:
         if prev is None or not math.isfinite(current) or k - 1 < self._since:
             return self.eta_
         i0, w0, v0 = prev
-        if not (math.isfinite(i0) and math.isfinite(w0)) or abs(v0) < self.min_voltage:
+        if not (math.isfinite(i0) and math.isfinite(w0) and math.isfinite(v0)):
+            return self.eta_
+        if not math.isfinite(load) or abs(v0) < self.min_voltage:
             return self.eta_
         phi = self._g11 * v0
         z = float(current) - self._phi11 * i0 - self._phi12 * w0 - self._g12 * float(load)

@@ -41,6 +41,7 @@ import numpy as np
 
 from fdi._validation import check_finite_number, check_positive
 from fdi.exceptions import ParameterError
+from fdi.reconfiguration.pid import _reference
 
 __all__ = ["MPCController"]
 
@@ -116,6 +117,19 @@ class MPCController:
         was held).
     x_hat_ : ndarray of shape (3,)
         Observer estimate (current, speed, load) of the last sample.
+
+    Notes
+    -----
+    Non-finite inputs of :meth:`update`:
+
+    * a NaN or inf in any entry of the measurements ``y`` makes the whole
+      sample lost: the observer predicts over it with the command it applied
+      (no measurement update, so no non-finite value enters the estimate)
+      and the QP is solved on that prediction, as a sampled controller
+      whose time goes on must;
+    * a NaN or inf reference ``r`` is refused with
+      :class:`~fdi.exceptions.ParameterError` (the reference is commanded,
+      not measured), before any state changes; :meth:`track` refuses it too.
     """
 
     def __init__(
@@ -464,8 +478,9 @@ class MPCController:
         the slew limit bounds the first step.
         """
         u = check_finite_number("u", u)
-        self.u_ = u
+        r = _reference(r)
         _, speed = self._measurements(y)
+        self.u_ = u
         speed = speed if math.isfinite(speed) else float(r)
         self.estimator.reset(self._rest_state(u, speed))
         self._started = True
@@ -492,11 +507,17 @@ class MPCController:
 
     # ------------------------------------------------------------------ step
     def update(self, r: float, y: Any) -> float:
-        """Return the command for reference ``r`` and the measurements ``y`` (NaN: lost).
+        """Return the command for reference ``r`` and the measurements ``y``.
 
         ``y`` holds the channels of ``measured`` in order (a float for one).
+        A NaN or inf in ``y`` is a lost sample (the observer predicts over
+        it); a non-finite ``r`` raises :class:`~fdi.exceptions.ParameterError`
+        (class Notes).
         """
+        r = _reference(r)
         arr, _ = self._measurements(y)
+        if not np.all(np.isfinite(arr)):  # lost sample: the observer predicts over it
+            arr = np.full_like(arr, np.nan)
         if not self._started:
             self.track(self.u_, r, arr)
         x = self.estimator.correct(arr)

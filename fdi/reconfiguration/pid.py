@@ -10,6 +10,16 @@ from fdi.exceptions import ParameterError
 __all__ = ["PIDController"]
 
 
+def _reference(r: float) -> float:
+    """Return the reference as a float, or raise if it is not finite."""
+    out = float(r)
+    if not math.isfinite(out):
+        raise ParameterError(
+            f"r must be finite (the reference is commanded, not measured); found {out!r}"
+        )
+    return out
+
+
 class PIDController:
     r"""Discrete PID controller, one :meth:`update` per sample.
 
@@ -26,8 +36,7 @@ class PIDController:
         I_{k+1} &= I_k + k_i h e_k + \frac{h}{T_t} (u_k - v_k)
 
     with :math:`h = 1/f_s`, derivative filter time :math:`T_f = k_d / (k_p N)`
-    and tracking time :math:`T_t` (default :math:`k_p / k_i`).  A NaN
-    measurement (lost sample) is replaced by the last valid one.
+    and tracking time :math:`T_t` (default :math:`k_p / k_i`).
 
     Parameters
     ----------
@@ -41,6 +50,22 @@ class PIDController:
         Derivative filter parameter N (typically 5-20).
     tracking_time : float, optional
         Anti-windup tracking time :math:`T_t`; defaults to ``kp / ki``.
+
+    Notes
+    -----
+    Non-finite inputs of :meth:`update`:
+
+    * a NaN or inf measurement ``y`` is a lost sample: the last output is
+      returned again and no state changes (integral, derivative filter,
+      previous measurement, conditional-integration count), so the next
+      finite samples give exactly the outputs of a controller that never
+      saw the lost one;
+    * a NaN or inf reference ``r`` is refused with
+      :class:`~fdi.exceptions.ParameterError` (the reference is commanded,
+      not measured), before any state changes.
+
+    :meth:`track` takes a non-finite ``y`` as the previous measurement (the
+    reference before the first one) and refuses a non-finite ``r`` too.
     """
 
     def __init__(
@@ -130,7 +155,9 @@ class PIDController:
         measurement.
         """
         u = check_finite_number("u", u)
-        if math.isnan(y):
+        r = _reference(r)
+        y = float(y)
+        if not math.isfinite(y):
             y = self.y_prev_ if self.y_prev_ is not None else r
         d_next = 0.0
         if self.kd > 0.0:
@@ -143,9 +170,16 @@ class PIDController:
         return self
 
     def update(self, r: float, y: float) -> float:
-        """Return the saturated command for reference ``r`` and measurement ``y``."""
-        if math.isnan(y):
-            y = self.y_prev_ if self.y_prev_ is not None else r
+        """Return the saturated command for reference ``r`` and measurement ``y``.
+
+        A non-finite ``y`` returns the last output and changes nothing; a
+        non-finite ``r`` raises :class:`~fdi.exceptions.ParameterError`
+        (class Notes).
+        """
+        r = _reference(r)
+        y = float(y)
+        if not math.isfinite(y):  # lost sample: hold the output, keep the state
+            return self.u_
         h = 1.0 / self.fs
         e = r - y
         if self.kd > 0.0:

@@ -176,6 +176,22 @@ class ControlLaw:
         The drive-effectiveness estimator.
     u_ : float
         The last command.
+
+    Notes
+    -----
+    Non-finite inputs:
+
+    * a NaN or inf entry of the measurements given to :meth:`observe` is a
+      lost reading: the observers skip their measurement update and the
+      effectiveness estimator skips the regression pairs that need it;
+    * when the speed fed back this sample is not finite (a lost or infinite
+      reading fed back as measured), :meth:`command` returns the last
+      command again and leaves the controller's state alone, so the next
+      finite samples give the commands of a law that never saw the lost one;
+      ``"hold_predict"`` feedback replaces such a reading by the estimate;
+    * a NaN or inf reference given to :meth:`command`, or command given to
+      :meth:`advance`, is refused with :class:`~fdi.exceptions.ParameterError`
+      before any state changes (both are commanded, not measured).
     """
 
     def __init__(
@@ -276,8 +292,12 @@ class ControlLaw:
 
         While the drive gain is compensated, the observers are driven by the
         estimated applied voltage :math:`\hat\eta v_{cmd}` (their model is the
-        healthy drive).
+        healthy drive).  A non-finite ``v_cmd`` raises
+        :class:`~fdi.exceptions.ParameterError` (class Notes).
         """
+        v_cmd = float(v_cmd)
+        if not math.isfinite(v_cmd):
+            raise ParameterError(f"v_cmd must be finite (the command applied); found {v_cmd!r}")
         self.effectiveness.hold(v_cmd)
         v = v_cmd * self.eta() if self.compensate else v_cmd
         self.speed_observer.predict([v])
@@ -297,7 +317,7 @@ class ControlLaw:
         if self.feedback == "estimate":
             return estimate
         # hold_predict: a lost or frozen (bit-identical) reading is replaced by the estimate.
-        if math.isnan(measured) or measured == self._speed_prev:
+        if not math.isfinite(measured) or measured == self._speed_prev:
             return estimate
         return measured
 
@@ -326,15 +346,26 @@ class ControlLaw:
 
     # ----------------------------------------------------------------- command
     def command(self, r: float) -> float:
-        """Compute the command of this sample for the reference ``r``."""
+        """Compute the command of this sample for the reference ``r``.
+
+        A non-finite speed feedback holds the last command; a non-finite
+        ``r`` raises :class:`~fdi.exceptions.ParameterError` (class Notes).
+        """
+        r = float(r)
+        if not math.isfinite(r):
+            raise ParameterError(
+                f"r must be finite (the reference is commanded, not measured); found {r!r}"
+            )
         ctrl = self.controller
         fb = self.speed_feedback()
-        self._r, self._fb = float(r), fb
-        eta = self.eta() if self.compensate else 1.0
-        own_limits = callable(getattr(ctrl, "set_limits", None))
+        self._r, self._fb = r, fb
         snap = getattr(ctrl, "snapshot", None)
         if snap is not None:
             self._history.append((self.k_, ctrl, snap()))
+        if not math.isfinite(fb):  # lost feedback: hold the command, keep the state
+            return self.u_
+        eta = self.eta() if self.compensate else 1.0
+        own_limits = callable(getattr(ctrl, "set_limits", None))
         if self.compensate:
             if own_limits:
                 ctrl.set_limits(effectiveness=eta)

@@ -47,6 +47,7 @@ from typing import Any
 
 from fdi._validation import check_finite_number, check_positive
 from fdi.exceptions import ParameterError
+from fdi.reconfiguration.pid import _reference
 
 __all__ = ["SlidingModeController"]
 
@@ -82,6 +83,21 @@ class SlidingModeController:
         :math:`\int e\,dt` so far.
     u_ : float
         Last output.
+
+    Notes
+    -----
+    Non-finite inputs of :meth:`update`:
+
+    * a NaN or inf measured speed ``y`` is a lost sample: the last output is
+      returned again and no state changes (integral, sliding variable,
+      previous speed, a pending bumpless start), so the next finite samples
+      give exactly the outputs of a controller that never saw the lost one;
+    * a NaN or inf reference ``r`` is refused with
+      :class:`~fdi.exceptions.ParameterError` (the reference is commanded,
+      not measured), before any state changes.
+
+    :meth:`track` takes a non-finite ``y`` as the previous speed (the
+    reference before the first one) and refuses a non-finite ``r`` too.
     """
 
     def __init__(
@@ -175,6 +191,10 @@ class SlidingModeController:
         :meth:`update` then starts from the command in effect.
         """
         u = check_finite_number("u", u)
+        r = _reference(r)
+        y = float(y)
+        if not math.isfinite(y):
+            y = self._y_prev if self._y_prev is not None else r
         e = r - y
         v_eq = (self.a * y + self.lam * e) / self.b
         # v = v_eq + (k / b) sat(s / Phi): invert inside the layer.
@@ -187,9 +207,16 @@ class SlidingModeController:
         return self
 
     def update(self, r: float, y: float) -> float:
-        """Return the saturated command for reference ``r`` and measured speed ``y``."""
-        if math.isnan(y):
-            y = self._y_prev if self._y_prev is not None else r
+        """Return the saturated command for reference ``r`` and measured speed ``y``.
+
+        A non-finite ``y`` returns the last output and changes nothing; a
+        non-finite ``r`` raises :class:`~fdi.exceptions.ParameterError`
+        (class Notes).
+        """
+        r = _reference(r)
+        y = float(y)
+        if not math.isfinite(y):  # lost sample: hold the output, keep the state
+            return self.u_
         if self._u0 is not None:
             # First call after reset(u0): start on the surface at the held command.
             self.track(self._u0, r, y)
