@@ -11,25 +11,37 @@
 ``fdi figures``
     regenerate the figures of a results folder.
 
-Run ``fdi COMMAND --help`` for the options.  Errors in the arguments print
-one line naming the argument and exit with status 2; nothing half-written is
-left behind.
+Run ``fdi COMMAND --help`` for the options.  Every error prints one line on
+stderr and nothing half-written is left behind (an output folder the command
+created is removed again while it holds no file):
+
+* status 2: an argument, a suite, a method or a scheduler address is wrong;
+  the line names the argument, the method and its job, or the address;
+* status 1: the system refused a file operation (an :class:`OSError`; the
+  line names the path) or a worker process died;
+* status 130: interrupted (Ctrl-C).
+
+``fdi --debug COMMAND ...`` shows the full traceback instead of the line.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
+import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from fdi import __version__
 from fdi.faults import MODES, Fault
 
 __all__ = ["main", "parse_fault"]
+
+_T = TypeVar("_T")
 
 _FAULT_HELP = """\
 Fault spec: KIND/TARGET[/MODE][=MAGNITUDE][@ONSET][,key=value...]
@@ -104,6 +116,11 @@ def _build_parser() -> argparse.ArgumentParser:
         "with injected faults and build honest labelled data sets.",
     )
     parser.add_argument("--version", action="version", version=f"fdi-lab {__version__}")
+    parser.add_argument(
+        "--debug",
+        action="store_true",
+        help="show the full traceback of an error instead of one line",
+    )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     sim = sub.add_parser(
@@ -148,6 +165,14 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     sim.add_argument(
         "--closed-loop", action="store_true", help="run the DC motor under its PI speed controller"
+    )
+    sim.add_argument(
+        "--max-memory",
+        type=float,
+        default=None,
+        metavar="GIB",
+        help="memory budget of the simulation in GiB (default 2); a longer record is "
+        "refused before anything is allocated",
     )
     sim.add_argument("--out", required=True, help="output .npz path")
     sim.add_argument("--plot", default=None, help="also write a plot of all channels (.png/.pdf)")
@@ -257,19 +282,81 @@ def _n_jobs(value: int | None) -> int:
     return value
 
 
+def _output_dir(option: str, path: str | os.PathLike[str]) -> Path | None:
+    """Create the output folder ``path`` or fail naming ``option``; check it is writable.
+
+    Returns
+    -------
+    Path or None
+        The outermost folder this call created (to remove again if the
+        command fails before writing a file), or None if ``path`` existed.
+    """
+    dest = Path(path)
+    top = None
+    for folder in (dest, *dest.parents):
+        if folder.exists():
+            break
+        top = folder
+    try:
+        dest.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ValueError(
+            f"{option}: cannot create directory {str(dest)!r}: {exc.strerror or exc}"
+        ) from None
+    try:  # a real write: os.access says yes to root on a read-only mount
+        with tempfile.TemporaryFile(dir=dest):
+            pass
+    except OSError as exc:
+        _remove_empty(dest, top)
+        raise ValueError(
+            f"{option}: directory {str(dest)!r} is not writable: {exc.strerror or exc}"
+        ) from None
+    return top
+
+
+def _remove_empty(dest: Path, top: Path | None) -> None:
+    """Remove ``dest`` and its parents up to ``top`` while they hold no file."""
+    if top is None:
+        return
+    for folder in sorted((p for p in dest.rglob("*") if p.is_dir()), reverse=True):
+        if not any(folder.iterdir()):
+            folder.rmdir()
+    for folder in (dest, *dest.parents):
+        if not folder.is_dir() or any(folder.iterdir()):
+            return
+        folder.rmdir()
+        if folder == top:
+            return
+
+
+def _in_output_dir(option: str, path: str | os.PathLike[str], work: Callable[[], _T]) -> _T:
+    """Run ``work`` with ``path`` as a checked output folder; undo an unused new folder."""
+    top = _output_dir(option, path)
+    try:
+        return work()
+    except BaseException:
+        _remove_empty(Path(path), top)
+        raise
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from fdi.bench.reproduce import reproduce
 
     start = time.perf_counter()
-    report = reproduce(
+    n_jobs = _n_jobs(args.jobs)
+    report = _in_output_dir(
+        "--out",
         args.out,
-        quick=args.quick,
-        n_jobs=_n_jobs(args.jobs),
-        scheduler=args.scheduler,
-        suites_dir=args.suites,
-        progress=not args.quiet,
-        figures=not args.no_figures,
-        performance=args.perf,
+        lambda: reproduce(
+            args.out,
+            quick=args.quick,
+            n_jobs=n_jobs,
+            scheduler=args.scheduler,
+            suites_dir=args.suites,
+            progress=not args.quiet,
+            figures=not args.no_figures,
+            performance=args.perf,
+        ),
     )
     if not args.quiet:
         table = (Path(args.out) / "tables" / "table3.md").read_text(encoding="utf-8")
@@ -289,13 +376,14 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         raise ValueError("suite: give a suite file (or --list)")
     suite = load_suite(args.suite, quick=args.quick)
     out = Path(args.out) if args.out else Path("results") / suite.name
+    n_jobs = _n_jobs(args.jobs)
     start = time.perf_counter()
-    summary = run_suite(
-        suite,
+    summary = _in_output_dir(
+        "--out",
         out,
-        n_jobs=_n_jobs(args.jobs),
-        scheduler=args.scheduler,
-        progress=not args.quiet,
+        lambda: run_suite(
+            suite, out, n_jobs=n_jobs, scheduler=args.scheduler, progress=not args.quiet
+        ),
     )
     if not args.quiet:
         print(summary.markdown())
@@ -309,7 +397,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 def _cmd_figures(args: argparse.Namespace) -> int:
     from fdi.bench.reproduce import make_figures
 
-    paths = make_figures(args.results, args.out)
+    results = Path(args.results)
+    dest = Path(args.out) if args.out is not None else results / "figures"
+    paths = _in_output_dir("--out", dest, lambda: make_figures(results, dest))
     for p in paths:
         print(p)
     return 0
@@ -336,6 +426,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             raise ValueError("--closed-loop applies to --plant dc_motor only")
         plant = ThreeTank()
         fs = 1.0 if args.fs is None else args.fs
+    max_bytes = None
+    if args.max_memory is not None:
+        if not (math.isfinite(args.max_memory) and args.max_memory > 0):
+            raise ValueError(f"--max-memory must be a number of GiB > 0; found {args.max_memory}")
+        max_bytes = args.max_memory * 2**30
     _check_destination("--out", args.out, (".npz",))
     if args.plot:
         _check_destination("--plot", args.plot, (".png", ".pdf"))
@@ -347,6 +442,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         snr_db=args.snr_db,
         controller=controller,
         seed=args.seed,
+        max_bytes=max_bytes,
     )
     path = save_record(record, args.out)
     if args.plot:
@@ -423,31 +519,44 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
     return 0
 
 
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def _os_error(exc: OSError) -> str:
+    """One line for an OSError: what the system said and the path(s) it names."""
+    what = exc.strerror or _one_line(exc)
+    paths = [repr(os.fsdecode(f)) for f in (exc.filename, exc.filename2) if f is not None]
+    return f"{what}: {' -> '.join(paths)}" if paths else what
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``fdi`` console script; returns the exit status."""
+    """Entry point of the ``fdi`` console script; returns the exit status.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0 on success, 2 for a wrong argument, suite, method or scheduler
+        address, 1 for a refused file operation or a dead worker, 130 when
+        interrupted (module docstring).  With ``--debug`` errors propagate
+        with their traceback.
+    """
     parser = _build_parser()
     args = parser.parse_args(argv)
+    commands = {
+        "simulate": _cmd_simulate,
+        "dataset": _cmd_dataset,
+        "reproduce": _cmd_reproduce,
+        "bench": _cmd_bench,
+        "figures": _cmd_figures,
+    }
     try:
-        commands = {
-            "simulate": _cmd_simulate,
-            "dataset": _cmd_dataset,
-            "reproduce": _cmd_reproduce,
-            "bench": _cmd_bench,
-            "figures": _cmd_figures,
-        }
         return commands[args.command](args)
-    except (ValueError, TypeError) as exc:
-        print(f"fdi {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except Exception as exc:
-        if type(exc).__name__ != "TerminatedWorkerError":  # joblib/loky: a worker was killed
-            raise
-        print(
-            f"fdi {args.command}: a worker process died ({exc.__class__.__name__}); finished "
-            "jobs are cached; rerun to resume",
-            file=sys.stderr,
-        )
-        return 1
     except KeyboardInterrupt:
         what = (
             "finished jobs are cached; rerun to resume"
@@ -456,6 +565,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         print(f"fdi {args.command}: interrupted; {what}", file=sys.stderr)
         return 130
+    except Exception as exc:
+        if args.debug:
+            raise
+        if isinstance(exc, (ValueError, TypeError)):
+            print(f"fdi {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+            return 2
+        if isinstance(exc, OSError):
+            print(f"fdi {args.command}: error: {_os_error(exc)}", file=sys.stderr)
+            return 1
+        if type(exc).__name__ == "TerminatedWorkerError":  # joblib/loky: a worker was killed
+            print(
+                f"fdi {args.command}: a worker process died ({exc.__class__.__name__}); "
+                "finished jobs are cached; rerun to resume",
+                file=sys.stderr,
+            )
+            return 1
+        raise
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -10,9 +10,11 @@ from __future__ import annotations
 
 __all__ = [
     "FaultSpecError",
+    "JobError",
     "NyquistError",
     "NyquistWarning",
     "ParameterError",
+    "SchedulerError",
     "ShapeError",
 ]
 
@@ -35,3 +37,17 @@ class NyquistError(ParameterError):
 
 class NyquistWarning(UserWarning):
     """Issued instead of :class:`NyquistError` when ``nyquist="warn"``."""
+
+
+class JobError(ParameterError):
+    """A benchmark job failed; the message names the method, the job and the original error.
+
+    Raised by the harness (:mod:`fdi.bench.runner`) for an error of a
+    method's factory, ``fit`` or ``predict`` (or an unusable prediction) and
+    for any other error inside a job; the original exception is the
+    ``__cause__`` where the job ran in this process.
+    """
+
+
+class SchedulerError(ParameterError):
+    """The Dask scheduler at the given address does not answer."""

@@ -18,6 +18,19 @@ Noise level (eq. 10, :math:`SNR_{dB} = 10 \log_{10}(P_{signal}/P_{noise})`):
 samples exactly.  In closed loop the noisy speed is fed back, which changes
 the clean signal a little; the noise level is then found by a fixed-point
 iteration on the fault-free loop (at most 5 runs, relative change < 1e-3).
+``snr_db`` must be finite and at least :data:`MIN_SNR_DB` (-20 dB: noise ten
+times the signal's RMS); below that a record carries no usable information
+and the noise amplitude grows without bound.
+
+Memory budget: before allocating anything :func:`simulate` estimates the
+bytes the request needs (:func:`estimate_bytes`: the sample times, inputs,
+noise, clean and noisy readings, labels, the measurement chains, the paired
+fault-free run and the plant's own working arrays, all proportional to
+``round(duration * fs)``) and refuses a request above ``max_bytes``, by
+default :data:`DEFAULT_MAX_BYTES` (2 GiB).  The default is a fixed number,
+not a share of the free memory, so the same call succeeds or fails the same
+way on every machine; pass ``max_bytes`` (or ``fdi simulate --max-memory``)
+for longer records.
 """
 
 from __future__ import annotations
@@ -39,10 +52,16 @@ from fdi.exceptions import FaultSpecError, NyquistError, NyquistWarning, Paramet
 from fdi.faults import CHANNEL_KINDS, CLASS_NAMES, Fault
 from fdi.plants.base import Controller, Plant, PlantRun
 
-__all__ = ["simulate"]
+__all__ = ["DEFAULT_MAX_BYTES", "MIN_SNR_DB", "estimate_bytes", "simulate"]
 
 _PRE_NOISE = ("bias", "drift", "gain")
 _MAX_CALIBRATION_RUNS = 5
+_GIB = float(2**30)
+
+#: Memory budget of one :func:`simulate` call in bytes when ``max_bytes`` is not given.
+DEFAULT_MAX_BYTES = 2 * 2**30
+#: Lowest accepted ``snr_db``: noise with ten times the RMS of the signal.
+MIN_SNR_DB = -20.0
 
 ProfileArg = float | NDArray[np.float64] | Callable[[NDArray[np.float64]], Any] | None
 
@@ -184,6 +203,80 @@ def _profile(name: str, value: ProfileArg, t: NDArray[np.float64]) -> NDArray[np
     return as_signal(name, value, t.size)
 
 
+def estimate_bytes(
+    plant: Plant,
+    *,
+    duration: float,
+    fs: float,
+    faults: Sequence[Fault] = (),
+    oversample: int = 8,
+) -> int:
+    """Estimate the peak memory in bytes of a :func:`simulate` call, without allocating.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant; its :meth:`~fdi.plants.base.Plant.memory_per_sample` gives
+        the working set of one run.
+    duration, fs : float
+        As for :func:`simulate`; the estimate is proportional to
+        ``round(duration * fs)``.
+    faults : sequence of Fault
+        Each fault adds its activation, its plant or chain arrays and their
+        temporaries.
+    oversample : int
+        Internal steps per sample of the plant.
+
+    Returns
+    -------
+    int
+        Bytes: per sample, the times, the inputs (profile and recorded), the
+        noise, clean and noisy readings, labels and multi-labels, the
+        per-channel chain masks, two plant results (the fault-free run that
+        sets the noise level and the faulty run) and the plant's working set.
+    """
+    n = float(duration) * float(fs)
+    m, p, s = len(plant.inputs), len(plant.channels), len(plant.states)
+    n_faults = 1 if isinstance(faults, Fault) else len(tuple(faults))
+    per_sample = (
+        8 * (1 + 2 * m + 4 * p + 2 * (p + s + m) + 1 + 6 * n_faults)  # float64 arrays
+        + 2 * p  # hold and dropout masks
+        + len(CLASS_NAMES)  # multi-labels
+        + int(plant.memory_per_sample(oversample))
+    )
+    return math.ceil(n * per_sample)
+
+
+def _check_budget(
+    plant: Plant,
+    duration: float,
+    fs: float,
+    faults: Sequence[Fault],
+    oversample: int,
+    max_bytes: float | None,
+) -> None:
+    if max_bytes is None:
+        budget = float(DEFAULT_MAX_BYTES)
+    else:
+        if isinstance(max_bytes, bool) or not isinstance(
+            max_bytes, (int, float, np.integer, np.floating)
+        ):
+            raise TypeError(
+                f"max_bytes must be a number of bytes or None; found "
+                f"{type(max_bytes).__name__} {max_bytes!r}"
+            )
+        budget = float(max_bytes)
+        if math.isnan(budget) or budget <= 0:
+            raise ParameterError(f"max_bytes must be > 0 (inf: no limit); found {budget!r}")
+    need = estimate_bytes(plant, duration=duration, fs=fs, faults=faults, oversample=oversample)
+    if need > budget:
+        raise ParameterError(
+            f"duration * fs = {duration:g} s * {fs:g} Hz = {duration * fs:.4g} samples needs "
+            f"about {need / _GIB:.3g} GiB, above the memory budget of {budget / _GIB:.3g} GiB; "
+            "shorten duration, lower fs or raise max_bytes (fdi simulate --max-memory)"
+        )
+
+
 def simulate(
     plant: Plant,
     *,
@@ -198,6 +291,7 @@ def simulate(
     seed: int = 0,
     oversample: int = 8,
     nyquist: str = "raise",
+    max_bytes: float | None = None,
 ) -> Record:
     r"""Simulate one scenario and return its :class:`~fdi.data.record.Record`.
 
@@ -213,7 +307,8 @@ def simulate(
         Faults to inject; several may be active at once.
     snr_db : float, optional
         Signal-to-noise ratio of the white Gaussian measurement noise of every
-        channel, in dB (eq. 10).  ``None``: no measurement noise.
+        channel, in dB (eq. 10), finite and >= :data:`MIN_SNR_DB`.  ``None``:
+        no measurement noise.
     controller : Controller, optional
         Closed-loop operation: the controller sees the plant's measured
         feedback channel (the DC motor's ``speed``, noise and sensor faults
@@ -238,24 +333,42 @@ def simulate(
     nyquist : {"raise", "warn", "ignore"}
         What to do when ``fs`` violates eq. (11), :math:`f_s \ge 2 f_{max}`,
         for a deterministic signature of the run (e.g. a bearing harmonic).
+    max_bytes : float, optional
+        Memory budget in bytes; a request whose :func:`estimate_bytes` exceeds
+        it is refused before anything is allocated.  Default
+        :data:`DEFAULT_MAX_BYTES` (2 GiB); ``math.inf`` disables the check.
 
     Returns
     -------
     Record
         ``meta`` holds the seed, SNR, noise standard deviations, loop mode
         and the plant's parameters.
+
+    Raises
+    ------
+    ParameterError
+        For an invalid argument, among them ``snr_db`` below
+        :data:`MIN_SNR_DB` or not finite, and a ``duration * fs`` whose
+        estimated memory exceeds ``max_bytes`` (the message gives the
+        estimate and the budget in GiB).
     """
     if not isinstance(plant, Plant):
         raise TypeError(f"plant must be a fdi.plants.Plant; found {type(plant).__name__}")
     duration = check_positive("duration", duration)
     fs = check_positive("fs", fs)
-    n = round(duration * fs)
-    if n < 2:
+    if not math.isfinite(duration * fs):
+        raise ParameterError(f"duration * fs must be finite; found {duration:g} s at {fs:g} Hz")
+    if duration * fs < 1.5:  # round(duration * fs) < 2
         raise ParameterError(
             f"duration * fs must give at least 2 samples; found {duration:g} s at {fs:g} Hz"
         )
     if snr_db is not None:
         snr_db = check_finite_number("snr_db", snr_db)
+        if snr_db < MIN_SNR_DB:
+            raise ParameterError(
+                f"snr_db must be >= {MIN_SNR_DB:g} dB (noise at most ten times the signal's "
+                f"RMS); found {snr_db:g}"
+            )
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ParameterError(f"seed must be a non-negative int; found {seed!r}")
     seed = int(seed)
@@ -266,7 +379,9 @@ def simulate(
     ):
         raise ParameterError(f"oversample must be an int in [1, 12]; found {oversample!r}")
     check_choice("nyquist", nyquist, ("raise", "warn", "ignore"))
+    n = round(duration * fs)
     faults = _check_faults(plant, faults, (n - 1) / fs)
+    _check_budget(plant, duration, fs, faults, oversample, max_bytes)
 
     t = np.arange(n) / fs
     profile_rng, plant_seed, noise_rng = (

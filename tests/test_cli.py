@@ -34,6 +34,7 @@ SIMULATE_OPTIONS = (
     "--snr-db",
     "--fault",
     "--closed-loop",
+    "--max-memory",
     "--out",
     "--plot",
 )
@@ -535,6 +536,7 @@ def test_top_level_help_and_version(capsys: pytest.CaptureFixture[str]) -> None:
     assert info.value.code == 0
     out = capsys.readouterr().out
     assert "simulate" in out and "dataset" in out
+    assert "--debug" in out and "full traceback" in out
     with pytest.raises(SystemExit) as info:
         main(["--version"])
     assert info.value.code == 0

@@ -57,19 +57,21 @@ records are never seen before scoring.  A learning-curve job draws its
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import inspect
 import json
 import math
 import time
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from fdi.exceptions import ParameterError
+from fdi.exceptions import JobError, ParameterError
 
 __all__ = [
     "BOOTSTRAP_RESAMPLES",
@@ -79,6 +81,7 @@ __all__ = [
     "STRONG_AT",
     "Job",
     "decode_index",
+    "describe_job",
     "encode_index",
     "load_job_dataset",
     "run_job",
@@ -548,6 +551,48 @@ def _interval_metrics(
     return out
 
 
+def describe_job(job: Job) -> str:
+    """Return a one-line description of ``job`` for error messages.
+
+    It names the method, the job's key and the cells of the grid that
+    select its data (suite, preset, condition, seed, SNR, training size).
+    """
+    return (
+        f"method {job.method!r} in job {job.key} (suite {job.suite!r}, preset {job.preset!r}, "
+        f"condition {job.condition!r}, seed {job.seed}, snr_db {job.snr_label}, "
+        f"train_records {job.train_records})"
+    )
+
+
+@contextlib.contextmanager
+def _method_call(job: Job, what: str) -> Iterator[None]:
+    """Turn any error of the method's ``what`` into a :class:`JobError` naming method and job."""
+    try:
+        yield
+    except JobError:
+        raise
+    except Exception as exc:
+        raise JobError(f"{describe_job(job)}: {what} raised {type(exc).__name__}: {exc}") from exc
+
+
+def _check_labels(job: Job, what: str, pred: Any, n: int) -> NDArray[np.int64]:
+    """Return ``pred`` as int64 class labels, or raise :class:`JobError` if it is none."""
+    a = np.asarray(pred)
+    problem = None
+    if a.shape != (n,):
+        problem = f"shape {a.shape}, expected ({n},), one label per window"
+    elif a.dtype.kind not in "biuf":
+        problem = f"dtype {a.dtype}, expected integer class labels"
+    elif a.dtype.kind == "f" and not np.isfinite(a).all():
+        bad = int(np.sum(~np.isfinite(a)))
+        problem = f"{bad} non-finite value(s) (NaN or inf), expected integer class labels"
+    elif a.dtype.kind == "f" and not np.array_equal(a, np.round(a)):
+        problem = "non-integer values, expected integer class labels"
+    if problem is not None:
+        raise JobError(f"{describe_job(job)}: {what} returned {problem}")
+    return a.astype(np.int64)
+
+
 def run_job(job: Job, factory: Any) -> dict[str, Any]:
     """Train and score one job; return the JSON-serialisable result (module docstring).
 
@@ -559,6 +604,14 @@ def run_job(job: Job, factory: Any) -> dict[str, Any]:
         The method's factory (``factory(**job.params)``), passed in rather than
         looked up so a method registered in the parent process also runs in
         worker processes.
+
+    Raises
+    ------
+    JobError
+        If the method's factory, ``fit``, ``predict`` (or ``predict_proba``,
+        ``decision_function``) raises, or ``predict`` returns anything but one
+        finite integer class label per window; the message names the method,
+        the job and the original error.
     """
     from sklearn.base import clone
 
@@ -571,23 +624,28 @@ def run_job(job: Job, factory: Any) -> dict[str, Any]:
     g = np.concatenate([ds.train.groups, ds.val.groups])
     if job.train_records != "all":
         X, y, g = _subsample(X, y, g, int(job.train_records), job.seed)
-    est = factory(**job.params)
-    if hasattr(est, "get_params"):
-        ps = est.get_params(deep=False)
-        if "random_state" in ps and ps["random_state"] is None:
-            est.set_params(random_state=job.seed)
-        est = clone(est)
+    with _method_call(job, "the factory"):
+        est = factory(**job.params)
+        if hasattr(est, "get_params"):
+            ps = est.get_params(deep=False)
+            if "random_state" in ps and ps["random_state"] is None:
+                est.set_params(random_state=job.seed)
+            est = clone(est)
     kw = {"groups": g} if _accepts(est.fit, "groups") else {}
     t0 = time.perf_counter()
-    est.fit(X, y, **kw)
+    with _method_call(job, "fit"):
+        est.fit(X, y, **kw)
     train_time = time.perf_counter() - t0
 
     classes = np.arange(len(ds.class_names))
     Xt, yt = ds.test.X, ds.test.y
     t0 = time.perf_counter()
-    pred = np.asarray(est.predict(Xt))
+    with _method_call(job, "predict"):
+        raw = est.predict(Xt)
     predict_time = time.perf_counter() - t0
-    scores = _scores(est, Xt)
+    pred = _check_labels(job, "predict", raw, len(yt))
+    with _method_call(job, "predict_proba/decision_function"):
+        scores = _scores(est, Xt)
     est_classes = np.asarray(getattr(est, "classes_", classes))
     if scores is not None and scores.shape[1] == est_classes.size != classes.size:
         full = np.zeros((scores.shape[0], classes.size))
@@ -622,13 +680,20 @@ def run_job(job: Job, factory: Any) -> dict[str, Any]:
     index = _test_index(ds.test, len(yt))
     metrics.update(_interval_metrics(yt, pred, index, np.asarray(ds.test.groups), job.seed))
     if job.latency:
-        metrics.update(_latency(est, Xt))
-    metrics.update(_flops(est))
+        with _method_call(job, "predict (latency)"):
+            metrics.update(_latency(est, Xt))
+    with _method_call(job, "flops"):
+        metrics.update(_flops(est))
 
     timeline: dict[str, Any] = {}
     if job.delay:
         faulty = [r for r in ds.test.records if r.faults]
-        slid = _sliding(ds, est, faulty)
+        with _method_call(job, "predict (sliding window)"):
+            slid = _sliding(ds, est, faulty)
+        for sl in slid:
+            sl["pred"] = _check_labels(
+                job, "predict (sliding window)", sl["pred"], len(sl["true"])
+            )
         delays = []
         for s in slid:
             onset = min(f.onset for f in s["record"].faults)

@@ -14,23 +14,82 @@ Parallelism is joblib's: ``n_jobs`` local worker processes (loky), or
 and ``dask-jobqueue`` gives a SLURM/PBS cluster whose ``scheduler_address``
 goes here).  Each worker limits BLAS and torch to ``threads`` threads (default
 1 when several jobs run at once) so the jobs do not oversubscribe the cores.
+
+Worker lifetime: a local worker process dies with the process that started
+the sweep.  loky's workers otherwise outlive a parent killed by SIGKILL (they
+notice only when they ask for the next task, so a long job keeps computing
+and writing cache entries).  The first task that runs in a child of the
+dispatching process starts a daemon thread there that checks every
+:data:`WATCHDOG_INTERVAL_S` seconds whether the process is still the
+dispatcher's child (``os.getppid()``; an orphan is re-parented) and ends the
+process at once if not; a task that starts after the dispatcher died ends
+its worker at once.  This needs no extra dependency and no platform call, and
+it avoids the pitfall of Linux's ``PR_SET_PDEATHSIG``, which fires when the
+*thread* that forked the worker ends (loky starts replacement workers from
+its manager thread).  Dask workers are left to their nannies.
+
+A Dask scheduler address is checked before any work: the client connects
+with a timeout of :data:`SCHEDULER_TIMEOUT_S` seconds, and an unreachable
+address raises :class:`~fdi.exceptions.SchedulerError` naming it.  An error
+raised by a method inside a job arrives as :class:`~fdi.exceptions.JobError`
+naming the method, the job and the original error.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import threading
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Generator, Sequence
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from fdi.bench.jobs import Job, run_job
+from fdi.bench.jobs import Job, describe_job, run_job
 from fdi.data.record import atomic_write
-from fdi.exceptions import ParameterError
+from fdi.exceptions import JobError, ParameterError, SchedulerError
 
-__all__ = ["cache_path", "load_cached", "run_jobs"]
+__all__ = ["SCHEDULER_TIMEOUT_S", "WATCHDOG_INTERVAL_S", "cache_path", "load_cached", "run_jobs"]
+
+#: Seconds a worker's watchdog waits between two checks of its parent.
+WATCHDOG_INTERVAL_S = 0.5
+#: Seconds to wait for a Dask scheduler to answer before it counts as unreachable.
+SCHEDULER_TIMEOUT_S = 5.0
+
+_WATCHDOG: dict[str, int] = {}
+_WATCHDOG_LOCK = threading.Lock()
+
+
+def _watch_parent(parent: int, interval: float) -> None:
+    """Daemon-thread body: end this process once it is no longer a child of ``parent``."""
+    while True:
+        time.sleep(interval)
+        if os.getppid() != parent:
+            os._exit(1)  # the dispatcher is gone: no cleanup, no further cache writes
+
+
+def _ensure_watchdog(parent: int | None) -> None:
+    """In a local worker of the dispatcher ``parent``, start the parent watchdog once.
+
+    Nothing happens for ``parent=None`` (a serial run or a Dask worker, whose
+    nanny looks after it) or in the dispatcher itself.  A worker whose
+    dispatcher is already gone when its task starts ends at once.
+    """
+    if parent is None or os.getpid() == parent:
+        return
+    if os.getppid() != parent:
+        os._exit(1)  # the dispatcher died while this task was queued
+    with _WATCHDOG_LOCK:
+        if _WATCHDOG.get("pid") == os.getpid():
+            return
+        _WATCHDOG["pid"] = os.getpid()
+        threading.Thread(
+            target=_watch_parent,
+            args=(parent, WATCHDOG_INTERVAL_S),
+            name="fdi-parent-watchdog",
+            daemon=True,
+        ).start()
 
 
 def cache_path(out: str | os.PathLike[str], job: Job) -> Path:
@@ -62,7 +121,12 @@ def _execute(job: Job, factory: Any, out: str, threads: int | None) -> dict[str,
         torch.set_num_threads(threads)
     try:
         with threadpool_limits(limits=threads):
-            res = run_job(job, factory)
+            try:
+                res = run_job(job, factory)
+            except JobError:
+                raise
+            except Exception as exc:
+                raise JobError(f"{describe_job(job)} failed: {type(exc).__name__}: {exc}") from exc
     finally:
         if prev is not None:
             import torch
@@ -129,7 +193,6 @@ def run_jobs(
             todo.append(j)
         else:
             done[j.key] = cached
-    (Path(out) / "cache").mkdir(parents=True, exist_ok=True)
     parallel = n_jobs > 1 or scheduler is not None
     thr = threads if threads is not None else (1 if parallel else None)
     # Jobs that share a data set run as one task, in one worker, so each data set
@@ -141,9 +204,17 @@ def run_jobs(
         )
     from tqdm.auto import tqdm
 
-    bar = tqdm(total=len(todo), desc=desc, unit="job", disable=not progress or not todo)
+    # Connect first: an unreachable scheduler leaves no cache folder behind.
+    backend = _connect(scheduler, n_jobs) if scheduler is not None and groups else None
     try:
-        for batch in _dispatch(list(groups.values()), str(out), n_jobs, scheduler, thr):
+        (Path(out) / "cache").mkdir(parents=True, exist_ok=True)
+    except BaseException:
+        _close(backend)
+        raise
+    bar = tqdm(total=len(todo), desc=desc, unit="job", disable=not progress or not todo)
+    batches = _dispatch(list(groups.values()), str(out), n_jobs, backend, thr)
+    try:
+        for batch in batches:
             for res in batch:
                 done[res["key"]] = res
             bar.update(len(batch))
@@ -152,7 +223,9 @@ def run_jobs(
                 f"{last['job']['preset']} seed {last['job']['seed']}", refresh=False
             )
     finally:
+        batches.close()  # stop the workers' generator before its client goes
         bar.close()
+        _close(backend)
     stats = {
         "computed": len(todo),
         "cached": len(jobs) - len(todo),
@@ -164,32 +237,19 @@ def run_jobs(
 
 
 def _execute_group(
-    tasks: list[tuple[Job, Any]], out: str, threads: int | None
+    tasks: list[tuple[Job, Any]], out: str, threads: int | None, parent: int | None = None
 ) -> list[dict[str, Any]]:
-    """Worker side: the jobs of one data set, in order, each cached as it finishes."""
+    """Worker side: the jobs of one data set, in order, each cached as it finishes.
+
+    ``parent`` is the process id of the dispatcher; in a child of it the
+    parent watchdog runs (module docstring).
+    """
+    _ensure_watchdog(parent)
     return [_execute(job, factory, out, threads) for job, factory in tasks]
 
 
-def _dispatch(
-    groups: list[list[tuple[Job, Any]]],
-    out: str,
-    n_jobs: int,
-    scheduler: str | None,
-    threads: int | None,
-) -> Iterable[list[dict[str, Any]]]:
-    if not groups:
-        return
-    if scheduler is None and n_jobs == 1:
-        for tasks in groups:
-            for job, factory in tasks:
-                yield [_execute(job, factory, out, threads)]
-        return
-    from joblib import Parallel, delayed, parallel_config
-
-    calls = (delayed(_execute_group)(tasks, out, threads) for tasks in groups)
-    if scheduler is None:
-        yield from Parallel(n_jobs=n_jobs, return_as="generator_unordered")(calls)
-        return
+def _connect(scheduler: str, n_jobs: int) -> tuple[Any, Any]:
+    """Return ``(client, cluster)`` for ``scheduler``; check that it answers."""
     try:
         from distributed import Client, LocalCluster
     except ImportError as exc:  # pragma: no cover - depends on the environment
@@ -197,22 +257,55 @@ def _dispatch(
             "scheduler needs dask.distributed; install the 'cluster' extra "
             "(pip install 'fdi-lab[cluster]')"
         ) from exc
-    cluster = None
     if scheduler == "local":
         cluster = LocalCluster(
             n_workers=n_jobs, threads_per_worker=1, processes=True, dashboard_address=None
         )
-        client = Client(cluster)
-    elif scheduler.startswith(("tcp://", "tls://", "ucx://", "inproc://")):
-        client = Client(scheduler)
-    else:
+        return Client(cluster), cluster
+    if not scheduler.startswith(("tcp://", "tls://", "ucx://", "inproc://")):
         raise ParameterError(
             f"scheduler must be 'local' or an address like tcp://host:8786; found {scheduler!r}"
         )
     try:
-        with parallel_config(backend="dask"):
-            yield from Parallel(n_jobs=-1, return_as="generator_unordered")(calls)
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        client = Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
+    except (OSError, TimeoutError) as exc:
+        raise SchedulerError(
+            f"scheduler: cannot reach the Dask scheduler at {scheduler} within "
+            f"{SCHEDULER_TIMEOUT_S:g} s ({type(exc).__name__}); start it or check the address"
+        ) from exc
+    return client, None
+
+
+def _close(backend: tuple[Any, Any] | None) -> None:
+    if backend is None:
+        return
+    client, cluster = backend
+    client.close()
+    if cluster is not None:
+        cluster.close()
+
+
+def _dispatch(
+    groups: list[list[tuple[Job, Any]]],
+    out: str,
+    n_jobs: int,
+    backend: tuple[Any, Any] | None,
+    threads: int | None,
+) -> Generator[list[dict[str, Any]], None, None]:
+    if not groups:
+        return
+    if backend is None and n_jobs == 1:
+        for tasks in groups:
+            for job, factory in tasks:
+                yield [_execute(job, factory, out, threads)]
+        return
+    from joblib import Parallel, delayed, parallel_config
+
+    if backend is None:
+        parent = os.getpid()  # the loky workers are its children
+        calls = (delayed(_execute_group)(tasks, out, threads, parent) for tasks in groups)
+        yield from Parallel(n_jobs=n_jobs, backend="loky", return_as="generator_unordered")(calls)
+        return
+    calls = (delayed(_execute_group)(tasks, out, threads) for tasks in groups)
+    with parallel_config(backend="dask"):
+        yield from Parallel(n_jobs=-1, return_as="generator_unordered")(calls)

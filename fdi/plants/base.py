@@ -138,6 +138,28 @@ class Plant(ABC):
         Used for the Nyquist check of eq. (11), :math:`f_s \ge 2 f_{max}`.
         """
 
+    def memory_per_sample(self, oversample: int) -> int:
+        """Bytes per sample that one :meth:`run` holds at its peak (result and work arrays).
+
+        :func:`fdi.simulate.simulate` multiplies this by the number of samples
+        to check a request against its memory budget before allocating
+        anything.  The default assumes float64 arrays of every state, input
+        and channel on the internal grid of ``oversample`` steps per sample
+        plus two copies at the sample rate; plants with other working sets
+        override it.
+
+        Parameters
+        ----------
+        oversample : int
+            Internal steps per sample.
+
+        Returns
+        -------
+        int
+        """
+        width = len(self.states) + len(self.inputs) + len(self.channels)
+        return 8 * width * (int(oversample) + 2)
+
     def to_meta(self) -> dict[str, Any]:
         """JSON-serialisable description of the plant (name and parameters)."""
         return {"plant": self.name}
