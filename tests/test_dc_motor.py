@@ -210,3 +210,28 @@ def test_compiled_pi_loop_equals_the_python_loop():
     np.testing.assert_array_equal(fast.y, slow.y)
     np.testing.assert_array_equal(fast.u, slow.u)
     assert fast.meta["noise_std"] == slow.meta["noise_std"]
+
+
+def test_distinct_pairs_equal_numpy_unique_rows() -> None:
+    from fdi.plants.dc_motor import _distinct_pairs
+
+    rng = np.random.default_rng(0)
+    for n in (1, 2, 7, 50):
+        for values in ([1.2], [1.2, 1.5, 0.0, -0.0], [2.0, 3.0]):
+            res = rng.choice(values, n)
+            bus = rng.choice([0.1, 0.2, 5.0], n)
+            pairs, group = _distinct_pairs(res, bus)
+            ref, inv = np.unique(np.column_stack([res, bus]), axis=0, return_inverse=True)
+            np.testing.assert_array_equal(pairs, ref)
+            np.testing.assert_array_equal(group, inv.reshape(-1))
+
+
+def test_cached_decimation_filter_equals_scipy_decimate() -> None:
+
+    from fdi.plants.dc_motor import _decimation_sos
+
+    x = np.random.default_rng(1).standard_normal(4000)
+    for q in (2, 5, 8):
+        ours = scipy.signal.sosfilt(_decimation_sos(q).copy(), x)[::q]
+        ref = scipy.signal.decimate(x, q, n=8, ftype="iir", zero_phase=False)
+        np.testing.assert_array_equal(ours, ref)

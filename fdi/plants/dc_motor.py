@@ -39,6 +39,7 @@ then low-pass filtered (Chebyshev type I, order 8, causal) and decimated to
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -61,6 +62,38 @@ from fdi.reconfiguration.pid import PIDController
 __all__ = ["PRESETS", "DCMotor", "DCMotorParams", "DCMotorStepper"]
 
 _RPM = 2.0 * math.pi / 60.0
+
+
+@functools.lru_cache(maxsize=8)
+def _decimation_sos(q: int) -> NDArray[np.float64]:
+    """Anti-aliasing filter of ``scipy.signal.decimate(..., q, n=8, ftype="iir")``.
+
+    Chebyshev type I, order 8, 0.05 dB ripple, cut-off at 0.8 of the new
+    Nyquist frequency, as second-order sections (cached: read-only; scipy's
+    filters take a writable copy).
+    """
+    sos = np.asarray(scipy.signal.cheby1(8, 0.05, 0.8 / q, output="sos"), dtype=np.float64)
+    sos.setflags(write=False)
+    return sos
+
+
+def _distinct_pairs(
+    res: NDArray[np.float64], b: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
+    """``np.unique(column_stack([res, b]), axis=0, return_inverse=True)``, fast.
+
+    The rows are sorted lexicographically as ``np.unique`` sorts them; a
+    constant pair (the common case) skips the sort, and otherwise each column
+    is ranked on its own (a 1-D sort) before the ranks are combined.
+    """
+    r0, b0 = res[0], b[0]
+    if np.all(res == r0) and np.all(b == b0):
+        return np.array([[r0, b0]]), np.zeros(res.shape[0], dtype=np.intp)
+    r_vals, r_idx = np.unique(res, return_inverse=True)
+    b_vals, b_idx = np.unique(b, return_inverse=True)
+    codes, group = np.unique(r_idx * b_vals.shape[0] + b_idx, return_inverse=True)
+    pairs = np.column_stack([r_vals[codes // b_vals.shape[0]], b_vals[codes % b_vals.shape[0]]])
+    return pairs, group.reshape(-1)
 
 
 @numba.njit(cache=True, inline="always")
@@ -531,7 +564,7 @@ class DCMotor(Plant):
         period to its internal point ``j + 1`` (j = 0..K-1; j = K-1 is the
         next sample).
         """
-        pairs, group = np.unique(np.column_stack([R, b]), axis=0, return_inverse=True)
+        pairs, group = _distinct_pairs(R, b)
         G = pairs.shape[0]
         M = np.zeros((G, 4, 4))
         for g, (Rg, bg) in enumerate(pairs):
@@ -730,7 +763,9 @@ class DCMotor(Plant):
         fric = 1.0 + p.vib_friction_gain * np.repeat(fa["friction_rel"], K)
         vib = vib + p.vib_broadband * (0.2 + np.abs(rel)) * fric * white
         if K > 1:
-            vib = scipy.signal.decimate(vib, K, n=8, ftype="iir", zero_phase=False)
+            # scipy.signal.decimate(vib, K, n=8, ftype="iir", zero_phase=False), with the
+            # Chebyshev design done once per factor instead of once per run.
+            vib = scipy.signal.sosfilt(_decimation_sos(K).copy(), vib)[::K]
         vib = vib[:n]
 
         temp = T_f[::K][:n]
@@ -745,6 +780,25 @@ class DCMotor(Plant):
             "peak_speed": float(np.max(np.abs(xs[:, 1]))),
         }
         return PlantRun(y_true=y_true, x=x, u=u_out, meta=meta)
+
+    def memory_per_sample(self, oversample: int) -> int:
+        """Bytes per sample that :meth:`run` holds at its peak.
+
+        The exact inter-sample states build ``(n, oversample, 2, 2)`` transition
+        blocks, and the thermal node, rotor angle and vibration arrays live on
+        the internal grid of ``n * oversample`` points: about fourteen float64
+        values per internal step and twelve per sample.
+
+        Parameters
+        ----------
+        oversample : int
+            Internal steps per sample.
+
+        Returns
+        -------
+        int
+        """
+        return 8 * (14 * int(oversample) + 12)
 
     def stepper(
         self,
