@@ -788,6 +788,14 @@ class LSTMFNN(ClassifierMixin, BaseEstimator):
         Returns
         -------
         self : LSTMFNN
+
+        Raises
+        ------
+        ParameterError
+            If a selected channel holds no finite value in any training
+            window (all of ``X`` NaN or inf, for one): the missing-sample rule
+            fills gaps from a channel's valid samples, and such a channel has
+            none to learn from.
         """
         self._check_params()
         X3 = self._windows(X, reset=True)
@@ -813,6 +821,17 @@ class LSTMFNN(ClassifierMixin, BaseEstimator):
                 f"y must hold at least 2 classes; found 1 class ({self.classes_[0]!r})"
             )
         self.channels_ = self._channel_list(X3.shape[2])
+        empty = [c for c in self.channels_ if not np.isfinite(X3[:, :, c]).any()]
+        if empty:
+            what = (
+                "every value of X is NaN or inf"
+                if not np.isfinite(X3).any()
+                else f"channel(s) {', '.join(map(str, empty))} hold no finite value"
+            )
+            raise ParameterError(
+                f"X must hold finite samples of every selected channel to train on; {what} "
+                f"in the {X3.shape[0]} training window(s) of shape {X3.shape[1:]}"
+            )
         self.window_len_ = int(X3.shape[1])
         rs = check_random_state(self.random_state)
         tr_idx, va_idx = self._split(X3.shape[0], groups, rs)

@@ -23,7 +23,10 @@ and PDF (atomically) under a fixed file stem:
 ========================  ====================================================
 
 A figure whose data the folder lacks is skipped with a
-:class:`FigureSkippedWarning`; the others are still drawn.
+:class:`FigureSkippedWarning`; the others are still drawn.  A folder that
+gives no figure at all (a custom suite's results, say) is an error
+(:class:`~fdi.exceptions.ParameterError` listing what each figure needed),
+and so is a truncated or malformed ``results.csv``.
 """
 
 from __future__ import annotations
@@ -33,11 +36,12 @@ import os
 import warnings
 from pathlib import Path
 
+from fdi.exceptions import ParameterError
 from paper_figures._common import (
     FigureSkippedWarning,
     ResultsFolder,
     prepare_out_dir,
-    run_figure,
+    try_figure,
 )
 
 __all__ = ["FIGURES", "FigureSkippedWarning", "make_all"]
@@ -76,18 +80,38 @@ def make_all(results_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str
         data is missing is skipped with a :class:`FigureSkippedWarning`; one
         that fails for another reason is skipped with the error in the warning,
         so one broken figure never costs the others (or the report).
+
+    Raises
+    ------
+    ParameterError
+        If ``results.csv`` is truncated or malformed (naming the file and the
+        line), or if no figure could be drawn and at least one was skipped
+        for missing data: the message names the folder and, per figure,
+        what it needed.
     """
     folder = ResultsFolder(results_dir)
     out = prepare_out_dir(out_dir)
+    if (folder.path / "results.csv").is_file():
+        folder.rows  # noqa: B018 - read once up front: a malformed file raises here
     paths: list[Path] = []
+    skipped: list[str] = []
+    notes: list[str] = []
     for name in FIGURES:
         mod = importlib.import_module(f"paper_figures.{name}")
         try:
-            paths += run_figure(mod.STEM, mod.draw, folder, out)
+            got, missing = try_figure(mod.draw, folder, out)
         except Exception as exc:  # one figure's bug must not stop the others
-            warnings.warn(
-                f"figure {mod.STEM} failed: {type(exc).__name__}: {exc}",
-                FigureSkippedWarning,
-                stacklevel=2,
-            )
+            notes.append(f"figure {mod.STEM} failed: {type(exc).__name__}: {exc}")
+            continue
+        paths += got
+        if missing is not None:
+            skipped.append(f"{mod.STEM}: {missing}")
+            notes.append(f"figure {mod.STEM} skipped: {missing}")
+    if not paths and skipped:
+        raise ParameterError(
+            f"no figure could be drawn from the results folder {str(folder.path)!r}; "
+            "what each figure needed: " + "; ".join(skipped)
+        )
+    for note in notes:
+        warnings.warn(note, FigureSkippedWarning, stacklevel=2)
     return paths

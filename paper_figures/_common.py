@@ -41,6 +41,7 @@ __all__ = [
     "prepare_out_dir",
     "run_figure",
     "spread",
+    "try_figure",
 ]
 
 
@@ -126,14 +127,17 @@ class ResultsFolder:
 
     @cached_property
     def rows(self) -> list[dict[str, Any]]:
-        """The tidy rows of ``results.csv`` (see :func:`fdi.bench.results.read_tidy`)."""
+        """The tidy rows of ``results.csv`` (see :func:`fdi.bench.results.read_tidy`).
+
+        A missing file is missing data (:class:`MissingData`: the figures that
+        need it are skipped); a truncated or malformed one raises
+        :class:`~fdi.exceptions.ParameterError` naming the file and the line,
+        since figures drawn from part of it would be silently wrong.
+        """
         p = self.path / "results.csv"
         if not p.is_file():
             raise MissingData(f"results.csv not found in {str(self.path)!r}")
-        try:
-            return read_tidy(p)
-        except (OSError, KeyError, ValueError) as exc:
-            raise MissingData(f"results.csv in {str(self.path)!r} is unreadable: {exc}") from exc
+        return read_tidy(p)
 
     @cached_property
     def artefacts(self) -> dict[str, Any]:
@@ -271,13 +275,40 @@ def prepare_out_dir(out_dir: str | os.PathLike[str]) -> Path:
 Draw = Callable[[ResultsFolder, Path], list[Path]]
 
 
+def try_figure(
+    draw: Draw, folder: ResultsFolder, out_dir: Path
+) -> tuple[list[Path], MissingData | None]:
+    """Draw one figure; return its files and, if its data is missing, why.
+
+    Parameters
+    ----------
+    draw : callable
+        The figure module's ``draw(folder, out_dir)``.
+    folder : ResultsFolder
+        The results folder.
+    out_dir : pathlib.Path
+        Folder for the figure files.
+
+    Returns
+    -------
+    paths : list of pathlib.Path
+        The files written (empty when skipped).
+    missing : MissingData or None
+        What the figure needed and the folder lacks; None when it was drawn
+        (or had nothing to draw without being asked to).
+    """
+    try:
+        return draw(folder, out_dir), None
+    except MissingData as exc:
+        return [], exc
+
+
 def run_figure(stem: str, draw: Draw, folder: ResultsFolder, out_dir: Path) -> list[Path]:
     """Draw one figure; on missing data warn (:class:`FigureSkippedWarning`) and return []."""
-    try:
-        return draw(folder, out_dir)
-    except MissingData as exc:
-        warnings.warn(f"figure {stem} skipped: {exc}", FigureSkippedWarning, stacklevel=3)
-        return []
+    paths, missing = try_figure(draw, folder, out_dir)
+    if missing is not None:
+        warnings.warn(f"figure {stem} skipped: {missing}", FigureSkippedWarning, stacklevel=3)
+    return paths
 
 
 def cli(

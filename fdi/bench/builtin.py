@@ -64,23 +64,26 @@ def _rule_factory(**params: Any) -> Any:
 
 
 def register_builtin() -> None:
-    """Register the model-based methods (called once by the registry)."""
-    from fdi.bench.registry import register
+    """Register the model-based methods (called once by the registry, before any entry point).
+
+    The specs are stored directly, without the loading step of
+    :func:`fdi.bench.registry.register` (the registry is loading when it
+    calls this).
+    """
+    from fdi.bench.registry import MethodSpec, _add
 
     for name, (res, dec, label, desc) in _VARIANTS.items():
-        register(
-            name,
-            _diagnoser_factory(res, dec),
-            family="model-based",
-            description=desc,
-            label=label,
+        _add(
+            MethodSpec(name, _diagnoser_factory(res, dec), "model-based", desc, label),
             overwrite=True,
         )
-    register(
-        "rule-threshold",
-        _rule_factory,
-        family="rule",
-        description="Threshold on the residual norm, class of the dominant residual",
-        label="Rule-based",
+    _add(
+        MethodSpec(
+            "rule-threshold",
+            _rule_factory,
+            "rule",
+            "Threshold on the residual norm, class of the dominant residual",
+            "Rule-based",
+        ),
         overwrite=True,
     )

@@ -21,6 +21,7 @@ keyword arguments and must return a fresh, unfitted estimator.
 
 from __future__ import annotations
 
+import re
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -50,6 +51,8 @@ ENTRY_POINT_GROUP = "fdi.methods"
 DATASET_ENTRY_POINT_GROUP = "fdi.datasets"
 
 _FAMILIES = ("model-based", "learned", "rule", "user")
+#: Registry names: safe as one path component (no ``/``, not ``.`` or ``..``).
+_NAME = re.compile(r"[a-z0-9][a-z0-9._-]*")
 
 
 @dataclass(frozen=True)
@@ -89,16 +92,18 @@ class MethodSpec:
 
 _REGISTRY: dict[str, MethodSpec] = {}
 _LOCK = threading.Lock()
+# Re-entrant: a plug-in imported while loading may call register(), which loads first.
+_LOAD_LOCK = threading.RLock()
 _STATE = {"builtin": False, "entry_points": False}
 
 
 def _check_name(name: Any) -> str:
     if not isinstance(name, str):
         raise TypeError(f"name must be a str; found {type(name).__name__}")
-    ok = name and all(c.isalnum() or c in "-_." for c in name) and name == name.lower()
-    if not ok:
+    if not _NAME.fullmatch(name):
         raise ParameterError(
-            f"name must be non-empty lower-case letters, digits, '-', '_' or '.'; found {name!r}"
+            "name must be non-empty lower-case letters, digits, '-', '_' or '.', starting "
+            f"with a letter or digit; found {name!r}"
         )
     return name
 
@@ -131,20 +136,34 @@ def register(
     Returns
     -------
     MethodSpec
+
+    Raises
+    ------
+    ParameterError
+        If ``name`` is already registered to another factory and
+        ``overwrite`` is false.  The built-in methods and the entry points
+        are loaded before the check, so the outcome does not depend on
+        whether anything was looked up before.
     """
     _check_name(name)
     if not callable(factory):
         raise TypeError(f"factory must be callable; found {type(factory).__name__}")
     if family not in _FAMILIES:
         raise ParameterError(f"family must be one of {', '.join(_FAMILIES)}; found {family!r}")
-    spec = MethodSpec(name, factory, family, description, label or name)
+    _load()
+    return _add(MethodSpec(name, factory, family, description, label or name), overwrite)
+
+
+def _add(spec: MethodSpec, overwrite: bool) -> MethodSpec:
+    """Store ``spec`` (no loading of built-ins or entry points; they call this)."""
     with _LOCK:
-        if name in _REGISTRY and not overwrite and _REGISTRY[name].factory is not factory:
+        old = _REGISTRY.get(spec.name)
+        if old is not None and not overwrite and old.factory is not spec.factory:
             raise ParameterError(
-                f"method {name!r} is already registered (by {_REGISTRY[name].factory!r}); "
+                f"method {spec.name!r} is already registered (by {old.factory!r}); "
                 "pass overwrite=True to replace it"
             )
-        _REGISTRY[name] = spec
+        _REGISTRY[spec.name] = spec
     return spec
 
 
@@ -180,31 +199,49 @@ def _plugins(group: str, skip: set[str]) -> list[tuple[str, Any]]:
 
 
 def _load() -> None:
-    """Register the built-in methods and the entry points, once per process."""
-    if not _STATE["builtin"]:
-        _STATE["builtin"] = True
-        from fdi.bench import builtin
+    """Register the built-in methods and the entry points, once per process.
 
-        builtin.register_builtin()
-    if not _STATE["entry_points"]:
-        _STATE["entry_points"] = True
-        for name, obj in _plugins(ENTRY_POINT_GROUP, set(_REGISTRY)):
-            if isinstance(obj, MethodSpec):
-                register(
-                    name,
-                    obj.factory,
-                    family=obj.family,
-                    description=obj.description,
-                    label=obj.label,
-                )
-            else:
-                register(
-                    name,
-                    obj,
-                    family=getattr(obj, "fdi_family", "user"),
-                    description=getattr(obj, "fdi_description", ""),
-                    label=getattr(obj, "fdi_label", ""),
-                )
+    Built-ins come first, then the entry points of :data:`ENTRY_POINT_GROUP`
+    whose names are still free (a built-in name wins over a plug-in of the
+    same name).  Registrations made while loading (an imported plug-in that
+    registers itself) are kept.
+    """
+    with _LOAD_LOCK:
+        if not _STATE["builtin"]:
+            _STATE["builtin"] = True
+            from fdi.bench import builtin
+
+            builtin.register_builtin()
+        if not _STATE["entry_points"]:
+            _STATE["entry_points"] = True
+            for name, obj in _plugins(ENTRY_POINT_GROUP, set(_REGISTRY)):
+                if name in _REGISTRY:
+                    continue
+                _check_name(name)
+                if isinstance(obj, MethodSpec):
+                    spec = MethodSpec(
+                        name, obj.factory, obj.family, obj.description, obj.label or name
+                    )
+                else:
+                    if not callable(obj):
+                        raise TypeError(
+                            f"entry point {name!r} of {ENTRY_POINT_GROUP!r} must be a "
+                            f"MethodSpec or a callable; found {type(obj).__name__}"
+                        )
+                    family = getattr(obj, "fdi_family", "user")
+                    if family not in _FAMILIES:
+                        raise ParameterError(
+                            f"entry point {name!r} of {ENTRY_POINT_GROUP!r}: fdi_family must "
+                            f"be one of {', '.join(_FAMILIES)}; found {family!r}"
+                        )
+                    spec = MethodSpec(
+                        name,
+                        obj,
+                        family,
+                        getattr(obj, "fdi_description", ""),
+                        getattr(obj, "fdi_label", "") or name,
+                    )
+                _add(spec, overwrite=False)
 
 
 def get_method(name: str) -> MethodSpec:
@@ -241,12 +278,18 @@ class DatasetSpec:
         The conditions the loader accepts.
     description : str
         One line for listings.
+    train_records : int or None
+        How many records the loader's data set offers for training (its
+        train and validation splits, which a job trains on), or ``None``
+        where that is not known without building the data set.  Suite
+        loading checks ``[data] train_records`` against it.
     """
 
     name: str
     loader: Callable[..., Any]
     conditions: tuple[str, ...] = ("nominal",)
     description: str = ""
+    train_records: int | None = None
 
 
 _DATASETS: dict[str, DatasetSpec] = {}
@@ -260,19 +303,89 @@ def register_dataset(
     conditions: tuple[str, ...] = ("nominal",),
     description: str = "",
     overwrite: bool = False,
+    train_records: int | None = None,
 ) -> DatasetSpec:
-    """Bind a preset name to a data-set loader (see :class:`DatasetSpec`)."""
+    """Bind a preset name to a data-set loader (see :class:`DatasetSpec`).
+
+    Parameters
+    ----------
+    name : str
+        Preset name, lower case.
+    loader : callable
+        ``loader(seed=..., snr_db=..., condition=...)`` returns a data set.
+    conditions : tuple of str
+        The conditions the loader accepts.
+    description : str
+        One line for listings.
+    overwrite : bool
+        Replace an existing registration instead of raising.
+    train_records : int, optional
+        Records available for training (:attr:`DatasetSpec.train_records`).
+
+    Returns
+    -------
+    DatasetSpec
+
+    Raises
+    ------
+    ParameterError
+        If ``name`` is already registered to another loader and ``overwrite``
+        is false.  The DC-motor presets and the entry points are loaded
+        before the check, so the outcome does not depend on whether anything
+        was looked up before.
+    """
     _check_name(name)
     if not callable(loader):
         raise TypeError(f"loader must be callable; found {type(loader).__name__}")
-    spec = DatasetSpec(name, loader, tuple(conditions), description)
+    conds = _check_conditions(conditions)
+    n_train = _check_train_records(train_records)
+    _load_datasets()
+    return _add_dataset(DatasetSpec(name, loader, conds, description, n_train), overwrite)
+
+
+def _check_conditions(conditions: Any) -> tuple[str, ...]:
+    if isinstance(conditions, str) or not all(isinstance(c, str) for c in conditions):
+        raise ParameterError(f"conditions must be a tuple of str; found {conditions!r}")
+    out = tuple(conditions)
+    if not out:
+        raise ParameterError("conditions must name at least one condition; found ()")
+    return out
+
+
+def _check_train_records(value: Any) -> int | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ParameterError(f"train_records must be None or an int >= 1; found {value!r}")
+    return value
+
+
+def _add_dataset(spec: DatasetSpec, overwrite: bool) -> DatasetSpec:
+    """Store ``spec`` (no loading of presets or entry points; they call this)."""
     with _LOCK:
-        if name in _DATASETS and not overwrite and _DATASETS[name].loader is not loader:
+        old = _DATASETS.get(spec.name)
+        if old is not None and not overwrite and old.loader is not spec.loader:
             raise ParameterError(
-                f"data set {name!r} is already registered; pass overwrite=True to replace it"
+                f"data set {spec.name!r} is already registered; pass overwrite=True to replace it"
             )
-        _DATASETS[name] = spec
+        _DATASETS[spec.name] = spec
     return spec
+
+
+def _preset_train_records(preset: str) -> int:
+    """Count the records a DC-motor preset gives for training (train plus val, per class).
+
+    The same arithmetic as the split of :func:`fdi.data.make_dataset` (by
+    record, per class, ``round(train * n)`` and ``max(1, round(val * n))``),
+    without simulating anything.
+    """
+    from fdi.data.presets import PRESETS
+
+    spec = PRESETS[preset]
+    total = 0
+    for count in spec.records_per_class.values():
+        total += round(spec.split[0] * count) + max(1, round(spec.split[1] * count))
+    return int(total)
 
 
 def _paper_loader(preset: str) -> Callable[..., Any]:
@@ -302,35 +415,55 @@ def _severity_loader(multiple: float) -> Callable[..., Any]:
 
 
 def _load_datasets() -> None:
-    if _DATA_STATE["loaded"]:
-        return
-    _DATA_STATE["loaded"] = True
-    from fdi.data.presets import PRESETS
+    """Register the DC-motor presets and the data-set entry points, once per process."""
+    with _LOAD_LOCK:
+        if _DATA_STATE["loaded"]:
+            return
+        _DATA_STATE["loaded"] = True
+        from fdi.data.presets import PRESETS
 
-    for preset in PRESETS:
-        if preset not in _DATASETS:
-            register_dataset(
-                preset,
-                _paper_loader(preset),
-                conditions=("nominal", "shifted"),
-                description=f"DC motor, fdi.data.make_dataset({preset!r})",
+        for preset in PRESETS:
+            _add_dataset(
+                DatasetSpec(
+                    preset,
+                    _paper_loader(preset),
+                    ("nominal", "shifted"),
+                    f"DC motor, fdi.data.make_dataset({preset!r})",
+                    _preset_train_records(preset),
+                ),
+                overwrite=True,
             )
-    for multiple in SEVERITY_MULTIPLES:
-        name = f"severity-{multiple:g}"
-        if name not in _DATASETS:
-            register_dataset(
-                name,
-                _severity_loader(multiple),
-                description=f"DC motor, the limit preset's faults rescaled to {multiple:g}x "
-                "the detection limit",
+        limit_records = _preset_train_records("limit")
+        for multiple in SEVERITY_MULTIPLES:
+            name = f"severity-{multiple:g}"
+            _add_dataset(
+                DatasetSpec(
+                    name,
+                    _severity_loader(multiple),
+                    ("nominal",),
+                    f"DC motor, the limit preset's faults rescaled to {multiple:g}x "
+                    "the detection limit",
+                    # an upper bound: records that cannot reach the multiple are left out
+                    limit_records,
+                ),
+                overwrite=True,
             )
-    for name, obj in _plugins(DATASET_ENTRY_POINT_GROUP, set(_DATASETS)):
-        if isinstance(obj, DatasetSpec):
-            register_dataset(
-                name, obj.loader, conditions=obj.conditions, description=obj.description
-            )
-        else:
-            register_dataset(name, obj)
+        for name, obj in _plugins(DATASET_ENTRY_POINT_GROUP, set(_DATASETS)):
+            if name in _DATASETS:
+                continue
+            _check_name(name)
+            if isinstance(obj, DatasetSpec):
+                spec = DatasetSpec(
+                    name, obj.loader, obj.conditions, obj.description, obj.train_records
+                )
+            elif callable(obj):
+                spec = DatasetSpec(name, obj)
+            else:
+                raise TypeError(
+                    f"entry point {name!r} of {DATASET_ENTRY_POINT_GROUP!r} must be a "
+                    f"DatasetSpec or a callable; found {type(obj).__name__}"
+                )
+            _add_dataset(spec, overwrite=False)
 
 
 def get_dataset(name: str) -> DatasetSpec:

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from fdi.data.record import atomic_write
+from fdi.exceptions import ParameterError
 
 __all__ = ["COLUMNS", "manifest", "read_tidy", "read_windows", "tidy_rows", "write_results"]
 
@@ -197,17 +198,92 @@ def write_results(
     return paths
 
 
+def _float_cell(src: Path, line: int, column: str, text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise ParameterError(
+            f"{str(src)!r} line {line}: column {column!r} must be a number; found {text!r}"
+        ) from None
+
+
 def read_tidy(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
-    """Read ``results.csv`` back into rows (values as floats, seeds as ints)."""
+    """Read ``results.csv`` back into rows (values as floats, seeds as ints).
+
+    Parameters
+    ----------
+    path : path-like
+        The CSV file, or a results folder holding ``results.csv``.
+
+    Returns
+    -------
+    list of dict
+        One row per job and metric, keyed by :data:`COLUMNS`.
+
+    Raises
+    ------
+    ParameterError
+        Naming the file (and the line where one is at fault): missing or
+        unreadable file, a header without every column of :data:`COLUMNS`,
+        a row with fewer or more fields than the header, a value, seed or
+        resolved SNR that is not a number, or a file that does not end with
+        a line break (:func:`write_results` ends every row with one, so a
+        missing final line break means the file was cut short).
+    """
     p = Path(path)
     if p.is_dir():
         p = p / "results.csv"
-    with p.open(encoding="utf-8", newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    for r in rows:
-        r["value"] = float(r["value"]) if r["value"] not in ("", "nan") else math.nan
-        r["seed"] = int(r["seed"])
-        r["snr_db_resolved"] = float(r["snr_db_resolved"]) if r["snr_db_resolved"] else None
+    if not p.is_file():
+        raise ParameterError(f"results file {str(p)!r} does not exist")
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ParameterError(f"results file {str(p)!r} is unreadable: {exc}") from exc
+    if not text.strip():
+        raise ParameterError(f"results file {str(p)!r} is empty; expected a header line")
+    lines = text.split("\n")
+    if lines[-1] != "":
+        raise ParameterError(
+            f"{str(p)!r} line {len(lines)}: the last row has no line break; the file was "
+            "cut short (truncated)"
+        )
+    reader = csv.reader(io.StringIO(text, newline=""))
+    try:
+        header = next(reader)
+    except csv.Error as exc:
+        raise ParameterError(f"{str(p)!r} line 1: malformed CSV header: {exc}") from exc
+    missing = [c for c in COLUMNS if c not in header]
+    if missing:
+        raise ParameterError(
+            f"{str(p)!r} line 1: the header lacks column(s) {', '.join(missing)}; "
+            f"expected {', '.join(COLUMNS)}"
+        )
+    rows = []
+    try:
+        for fields in reader:
+            line = reader.line_num
+            if not fields:
+                continue
+            if len(fields) != len(header):
+                raise ParameterError(
+                    f"{str(p)!r} line {line}: expected {len(header)} fields as in the header; "
+                    f"found {len(fields)}"
+                )
+            r: dict[str, Any] = dict(zip(header, fields, strict=True))
+            v = r["value"]
+            r["value"] = math.nan if v in ("", "nan") else _float_cell(p, line, "value", v)
+            try:
+                r["seed"] = int(r["seed"])
+            except ValueError:
+                raise ParameterError(
+                    f"{str(p)!r} line {line}: column 'seed' must be an integer; "
+                    f"found {r['seed']!r}"
+                ) from None
+            res = r["snr_db_resolved"]
+            r["snr_db_resolved"] = _float_cell(p, line, "snr_db_resolved", res) if res else None
+            rows.append(r)
+    except csv.Error as exc:
+        raise ParameterError(f"{str(p)!r} line {reader.line_num}: malformed CSV: {exc}") from exc
     return rows
 
 
@@ -230,7 +306,6 @@ def read_windows(path: str | os.PathLike[str]) -> dict[str, dict[str, Any]]:
         the tables fall back to the per-job interval columns for them.
     """
     from fdi.bench.jobs import window_data
-    from fdi.exceptions import ParameterError
 
     p = Path(path)
     entries: dict[str, Any] = {}

@@ -175,6 +175,20 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[Path], object]) 
     return dest
 
 
+def _n_classes(record: Record) -> int:
+    """Return how many classes the labels index into (the header's ``n_classes``).
+
+    The width of ``multilabels`` when the record has them; otherwise the
+    class list :data:`fdi.faults.CLASS_NAMES`, widened to the largest label
+    for plants with more classes than the DC motor.
+    """
+    if record.multilabels is not None and np.ndim(record.multilabels) == 2:
+        return int(np.shape(record.multilabels)[1])
+    labels = np.asarray(record.labels)
+    top = int(labels.max()) + 1 if labels.size and labels.dtype.kind in "iu" else 0
+    return max(len(CLASS_NAMES), top)
+
+
 def _header(record: Record) -> dict[str, Any]:
     return {
         "format": "fdi-lab-record",
@@ -184,7 +198,42 @@ def _header(record: Record) -> dict[str, Any]:
         "inputs": list(record.inputs),
         "faults": [f.to_dict() for f in record.faults],
         "meta": record.meta,
+        "n_classes": _n_classes(record),
     }
+
+
+def _check_labels(src: Path, header: dict[str, Any], arrays: dict[str, Any]) -> None:
+    """Refuse labels that are not class indices of the record (see :func:`load_record`)."""
+    labels = np.asarray(arrays["labels"])
+    n_samples = int(np.shape(arrays["t"])[0]) if np.ndim(arrays["t"]) == 1 else -1
+    if labels.ndim != 1 or labels.shape[0] != n_samples:
+        raise ShapeError(
+            f"{str(src)!r}: labels must be 1-D with one class index per sample, shape "
+            f"({n_samples},); found shape {labels.shape}"
+        )
+    if labels.dtype.kind not in "iu":
+        raise ParameterError(
+            f"{str(src)!r}: labels must be integer class indices; found dtype {labels.dtype}"
+        )
+    n_classes = header.get("n_classes", len(CLASS_NAMES))
+    multi = arrays.get("multilabels")
+    if multi is not None:
+        if np.ndim(multi) != 2 or np.shape(multi)[0] != n_samples:
+            raise ShapeError(
+                f"{str(src)!r}: multilabels must have shape ({n_samples}, n_classes); "
+                f"found {np.shape(multi)}"
+            )
+        n_classes = int(np.shape(multi)[1])
+    if isinstance(n_classes, bool) or not isinstance(n_classes, int) or n_classes < 1:
+        raise ParameterError(
+            f"{str(src)!r}: header n_classes must be an int >= 1; found {n_classes!r}"
+        )
+    bad = labels[(labels < 0) | (labels >= n_classes)]
+    if bad.size:
+        raise ParameterError(
+            f"{str(src)!r}: labels must be class indices in [0, {n_classes}); "
+            f"found {int(bad[0])} ({bad.size} of {labels.size} samples out of range)"
+        )
 
 
 def save_record(record: Record, path: str | os.PathLike[str]) -> Path:
@@ -220,11 +269,35 @@ def save_record(record: Record, path: str | os.PathLike[str]) -> Path:
 def load_record(path: str | os.PathLike[str]) -> Record:
     """Load a record written by :func:`save_record`.
 
-    Loading never executes code: ``allow_pickle=False``.
+    Loading never executes code: ``allow_pickle=False``.  The file is
+    checked before a :class:`Record` is built: ``labels`` must be 1-D
+    integer class indices, one per sample, in ``[0, n_classes)``, where
+    ``n_classes`` is the width of ``multilabels`` if the file has them, else
+    the header's ``n_classes`` (written by :func:`save_record`), else the
+    six classes of :data:`fdi.faults.CLASS_NAMES`.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.npz`` file.
+
+    Returns
+    -------
+    Record
+
+    Raises
+    ------
+    ParameterError
+        Naming the path, for a missing, empty, unreadable or foreign file,
+        another format version, missing fields or labels that are not
+        class indices of the record (:class:`~fdi.exceptions.ShapeError`
+        for labels of the wrong shape).
     """
     src = Path(path)
     if not src.is_file():
         raise ParameterError(f"No record file at {str(src)!r}")
+    if src.stat().st_size == 0:
+        raise ParameterError(f"{str(src)!r} is empty (0 bytes); expected an fdi-lab record .npz")
     try:
         with np.load(src, allow_pickle=False) as data:
             if "header" not in data:
@@ -233,7 +306,7 @@ def load_record(path: str | os.PathLike[str]) -> Record:
             arrays = {k: data[k] for k in _ARRAYS if k in data}
     except ParameterError:
         raise
-    except (OSError, ValueError, zipfile.BadZipFile) as exc:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
         # np.load reports a non-npz file as "pickled data"; json as a decode error.
         raise ParameterError(
             f"{str(src)!r} is not a readable fdi-lab record (not an .npz with a JSON header)"
@@ -249,6 +322,7 @@ def load_record(path: str | os.PathLike[str]) -> Record:
     missing += [k for k in ("t", "u", "y", "y_clean", "labels") if k not in arrays]
     if missing:
         raise ParameterError(f"{str(src)!r} lacks record fields {', '.join(missing)}")
+    _check_labels(src, header, arrays)
     return Record(
         fs=float(header["fs"]),
         channels=tuple(header["channels"]),
