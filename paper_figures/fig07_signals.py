@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from fdi.faults import CLASS_NAMES
 from fdi.plants.dc_motor import DCMotor
 from fdi.plotting import house_style, new_figure, save_figure
 from paper_figures._common import (
@@ -26,6 +27,12 @@ from paper_figures._common import (
 )
 
 __all__ = ["STEM", "draw", "main", "make"]
+
+
+def _class_name(c: int) -> str:
+    """Return the name of class ``c`` (:data:`fdi.faults.CLASS_NAMES`), else ``class c``."""
+    return CLASS_NAMES[c] if 0 <= c < len(CLASS_NAMES) else f"class {c}"
+
 
 STEM = "fig07_signals"
 
@@ -90,7 +97,7 @@ def draw(folder: ResultsFolder, out_dir: Path) -> list[Path]:
         )
         try:
             for col, (cls, rec, t, y) in enumerate(recs):
-                name = names[cls] if 0 <= cls < len(names) else f"class {cls}"
+                name = names[cls] if 0 <= cls < len(names) else _class_name(cls)
                 faults = [f for f in rec.get("faults") or [] if isinstance(f, dict)]
                 onsets = [float(f["onset"]) for f in faults if "onset" in f]
                 axes[0, col].set_title(f"{name}\n{_fault_text(faults)}", fontsize=8)

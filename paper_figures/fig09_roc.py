@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fdi.faults import CLASS_NAMES
 from fdi.plotting import house_style, new_figure, save_figure
 from paper_figures._common import (
     MissingData,
@@ -26,6 +27,12 @@ from paper_figures._common import (
 )
 
 __all__ = ["SEED", "SNR_DB", "STEM", "auc_of", "draw", "main", "make"]
+
+
+def _class_name(c: int) -> str:
+    """Return the name of class ``c`` (:data:`fdi.faults.CLASS_NAMES`), else ``class c``."""
+    return CLASS_NAMES[c] if 0 <= c < len(CLASS_NAMES) else f"class {c}"
+
 
 STEM = "fig09_roc"
 SNR_DB = 30.0
@@ -87,7 +94,7 @@ def draw(folder: ResultsFolder, out_dir: Path) -> list[Path]:
                         label=f"{r.label} (AUC {auc_of(r, c):.3f})",
                     )
                 ic = int(c)
-                cname = names[ic] if 0 <= ic < len(names) else f"class {c}"
+                cname = names[ic] if 0 <= ic < len(names) else _class_name(ic)
                 ax.set_title(f"{cname} vs rest")
                 ax.set_xlim(-0.01, 1.01)
                 ax.set_ylim(-0.01, 1.01)

@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from fdi.exceptions import ShapeError
+from fdi.faults import CLASS_NAMES
 from fdi.plotting import house_style, new_figure, save_figure
 from paper_figures._common import (
     MissingData,
@@ -35,6 +36,12 @@ from paper_figures._common import (
 )
 
 __all__ = ["SEED", "SNR_DB", "STEM", "confusion_margins", "draw", "main", "make", "pick_methods"]
+
+
+def _class_name(c: int) -> str:
+    """Return the name of class ``c`` (:data:`fdi.faults.CLASS_NAMES`), else ``class c``."""
+    return CLASS_NAMES[c] if 0 <= c < len(CLASS_NAMES) else f"class {c}"
+
 
 STEM = "fig10_confusion"
 SNR_DB = 30.0
@@ -200,7 +207,9 @@ def draw(folder: ResultsFolder, out_dir: Path) -> list[Path]:
             continue
         labels = list(run.artefacts.get("labels") or range(len(cm)))
         cnames = list(run.artefacts.get("class_names") or [])
-        names = [cnames[int(c)] if 0 <= int(c) < len(cnames) else str(c) for c in labels]
+        names = [
+            cnames[int(c)] if 0 <= int(c) < len(cnames) else _class_name(int(c)) for c in labels
+        ]
         role = "best accuracy" if k == 0 else "LSTM-FNN"
         panels.append((run, np.asarray(cm, dtype=float), names, mean, n_seeds, role))
     if not panels:

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fdi.faults import CLASS_NAMES
 from fdi.plotting import house_style, new_figure, save_figure
 from paper_figures._common import (
     MissingData,
@@ -27,6 +28,12 @@ from paper_figures._common import (
 )
 
 __all__ = ["MAX_METHODS", "SEED", "SNR_DB", "STEM", "draw", "main", "make", "pick_runs"]
+
+
+def _class_name(c: int) -> str:
+    """Return the name of class ``c`` (:data:`fdi.faults.CLASS_NAMES`), else ``class c``."""
+    return CLASS_NAMES[c] if 0 <= c < len(CLASS_NAMES) else f"class {c}"
+
 
 STEM = "fig12_timeline"
 SNR_DB = 30.0
@@ -92,7 +99,9 @@ def draw(folder: ResultsFolder, out_dir: Path) -> list[Path]:
                 ids = np.unique(np.concatenate([true, pred])).astype(int)
                 ticks = np.arange(max(len(names), int(ids.max()) + 1))
                 ax.set_yticks(ticks)
-                ax.set_yticklabels([names[i] if i < len(names) else str(i) for i in ticks])
+                ax.set_yticklabels(
+                    [names[i] if i < len(names) else _class_name(int(i)) for i in ticks]
+                )
                 ax.set_ylim(-0.5, ticks[-1] + 0.5)
                 agree = float(np.mean(pred == true))
                 ax.set_title(

@@ -8,11 +8,18 @@ figure is skipped silently, since that study is optional.  The expected form::
         "t": [...], "reference": [...],
         "speed_none": [...], "speed_reconf": [...],
         "u_none": [...], "u_reconf": [...],
-        "diagnosis": [...], "onset": float}}}
+        "diagnosis": [...], "onset": float}},
+     "timeseries_diagnoser": "model-based",
+     "timeseries_diagnoser_label": "...",
+     "class_names": ["healthy", ...]}
 
 One column per fault class; rows: speed (set-point, without and with
 reconfiguration), control input (without and with) and the diagnosed class
-(integer class or class name per sample).  The onset is a dashed line.
+(integer class or class name per sample), its axis labelled with the class
+names (the file's ``class_names``, else :data:`fdi.faults.CLASS_NAMES`, the
+classes of the closed loop).  The onset is a dashed line; the title names
+the diagnoser of the time series (the file's ``timeseries_diagnoser_label``
+or ``timeseries_diagnoser``; "not recorded" when the file names none).
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from fdi.faults import CLASS_NAMES
 from fdi.plotting import house_style, new_figure, save_figure
 from paper_figures._common import (
     MissingData,
@@ -34,14 +42,15 @@ from paper_figures._common import (
     run_figure,
 )
 
-__all__ = ["FILENAME", "STEM", "draw", "main", "make"]
+__all__ = ["FILENAME", "STEM", "class_names", "diagnoser_name", "draw", "main", "make"]
 
 STEM = "reconfiguration"
 FILENAME = "reconfiguration.json"
 _SERIES = ("reference", "speed_none", "speed_reconf", "u_none", "u_reconf", "diagnosis")
 
 
-def _timeseries(folder: ResultsFolder) -> dict[str, Any] | None:
+def _study(folder: ResultsFolder) -> dict[str, Any] | None:
+    """Return ``reconfiguration.json`` when it holds a time series, else None."""
     p = folder.path / FILENAME
     if not p.is_file():
         return None
@@ -51,7 +60,29 @@ def _timeseries(folder: ResultsFolder) -> dict[str, Any] | None:
     ts = data["timeseries"]
     if not isinstance(ts, dict) or not ts:
         raise MissingData(f"{FILENAME}: 'timeseries' must be a non-empty object per fault class")
-    return ts
+    return data
+
+
+def diagnoser_name(data: dict[str, Any]) -> str:
+    """Return the name of the diagnoser whose time series the study file holds.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed ``reconfiguration.json``.
+
+    Returns
+    -------
+    str
+        ``timeseries_diagnoser_label`` (with ``timeseries_diagnoser`` in
+        brackets when both are given and differ), else
+        ``timeseries_diagnoser``, else ``"not recorded"``.
+    """
+    key = data.get("timeseries_diagnoser")
+    label = data.get("timeseries_diagnoser_label")
+    if label and key and str(label) != str(key):
+        return f"{label} ({key})"
+    return str(label or key or "not recorded")
 
 
 def _arrays(name: str, entry: Any) -> tuple[np.ndarray, dict[str, np.ndarray | list[Any]], float]:
@@ -76,31 +107,34 @@ def _arrays(name: str, entry: Any) -> tuple[np.ndarray, dict[str, np.ndarray | l
     return t, out, float(onset) if isinstance(onset, int | float) else math.nan
 
 
-def _class_names(folder: ResultsFolder) -> list[str]:
-    """Class names for the diagnosis axis: examples.json's, else the first artefact's."""
-    try:
-        return [str(c) for c in folder.examples.get("class_names") or []]
-    except MissingData:
-        pass
-    try:
-        for entry in folder.artefacts.values():
-            names = (entry.get("artefacts") or {}).get("class_names")
-            if names:
-                return [str(c) for c in names]
-    except (MissingData, AttributeError):
-        pass
-    return []
+def class_names(data: dict[str, Any]) -> list[str]:
+    """Return the class names of the diagnosis axis.
+
+    The closed loop diagnoses the classes of :data:`fdi.faults.CLASS_NAMES`
+    (healthy and the five fault classes); the study file's ``class_names``
+    take precedence where given, and any class beyond them keeps its name
+    from ``CLASS_NAMES``.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed ``reconfiguration.json``.
+    """
+    given = data.get("class_names")
+    names = [str(c) for c in given] if isinstance(given, list) else []
+    return names + list(CLASS_NAMES[len(names) :])
 
 
 def draw(folder: ResultsFolder, out_dir: Path) -> list[Path]:
     """Draw the reconfiguration figure into ``out_dir``; [] when there is no time series."""
     from matplotlib.ticker import MaxNLocator
 
-    ts = _timeseries(folder)
-    if ts is None:
+    data = _study(folder)
+    if data is None:
         return []
-    cols = [(name, *_arrays(name, entry)) for name, entry in ts.items()]
-    names = _class_names(folder)
+    cols = [(name, *_arrays(name, entry)) for name, entry in data["timeseries"].items()]
+    names = class_names(data)
+    who = diagnoser_name(data)
     n = len(cols)
     with house_style():
         fig, axes = new_figure(
@@ -129,9 +163,11 @@ def draw(folder: ResultsFolder, out_dir: Path) -> list[Path]:
                     if all(isinstance(v, int | float) for v in d):
                         ax_d.step(t, np.asarray(d, dtype=float), where="post", color="C2")
                         ids = sorted({int(v) for v in d if math.isfinite(v)})
-                        if names and ids and ids[0] >= 0 and ids[-1] < len(names):
+                        if ids:
                             ax_d.set_yticks(ids)
-                            ax_d.set_yticklabels([names[i] for i in ids])
+                            ax_d.set_yticklabels(
+                                [names[i] if 0 <= i < len(names) else f"class {i}" for i in ids]
+                            )
                         else:
                             ax_d.yaxis.set_major_locator(MaxNLocator(integer=True))
                     else:
@@ -150,11 +186,11 @@ def draw(folder: ResultsFolder, out_dir: Path) -> list[Path]:
                 if c == 0:
                     ax_s.set_ylabel("speed [rad/s]")
                     ax_u.set_ylabel("control input u")
-                    ax_d.set_ylabel("diagnosis")
+                    ax_d.set_ylabel("diagnosed class")
                     ax_s.legend(loc="best")
             fig.suptitle(
-                "Fault-tolerant control: response without and with reconfiguration; "
-                "dashed: fault onset"
+                "Fault-tolerant control: response without and with reconfiguration "
+                f"(diagnoser: {who}); dashed: fault onset"
             )
             fig.tight_layout()
             return save_figure(fig, out_dir, STEM)

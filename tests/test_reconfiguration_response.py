@@ -119,5 +119,5 @@ def test_the_report_criteria_table_states_what_is_met(rows):
     act, sen = by_class["1 actuator"], by_class["2 sensor"]
     assert act[6:] == ["no", "yes"]  # the whole IAE's cut misses, the fault's own passes
     assert sen[5] == "undefined" and sen[6:] == ["no", "undefined"]
-    assert act[2] == f"{100 * crit[1]['cut']:.0f} %"
-    assert "| class | best diagnoser | IAE cut |" in tab.markdown()
+    assert act[2] == f"{-100 * crit[1]['cut']:+.0f} %"  # change in IAE, negative = better
+    assert "| class | best diagnoser | IAE change |" in tab.markdown()

@@ -51,6 +51,7 @@ __all__ = [
     "closed_loop_records",
     "learned_diagnoser",
     "train_learned_diagnosers",
+    "training_seeds",
 ]
 
 #: Scenario seeds of the training records (disjoint from the benchmark's and calibration's).
@@ -507,6 +508,24 @@ def learned_diagnoser(
     return diag, info
 
 
+def training_seeds(*, quick: bool = False) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """Return the training and held-out scenario seeds of :func:`train_learned_diagnosers`.
+
+    Parameters
+    ----------
+    quick : bool
+        The first 4 of :data:`TRAIN_SEEDS` and the first 2 of
+        :data:`HELDOUT_SEEDS` instead of all of them.
+
+    Returns
+    -------
+    train, heldout : tuple of int
+    """
+    if not isinstance(quick, bool):
+        raise TypeError(f"quick must be a bool; found {type(quick).__name__}")
+    return (TRAIN_SEEDS[:4], HELDOUT_SEEDS[:2]) if quick else (TRAIN_SEEDS, HELDOUT_SEEDS)
+
+
 def train_learned_diagnosers(
     methods: Sequence[str], motor: Any, fs: float, *, quick: bool = False
 ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
@@ -527,8 +546,7 @@ def train_learned_diagnosers(
     methods = list(methods)
     if not methods:
         return {}, []
-    train_seeds = TRAIN_SEEDS[:4] if quick else TRAIN_SEEDS
-    held_seeds = HELDOUT_SEEDS[:2] if quick else HELDOUT_SEEDS
+    train_seeds, held_seeds = training_seeds(quick=quick)
     t0 = time.perf_counter()
     records = (
         closed_loop_records(motor, fs, seeds=train_seeds),

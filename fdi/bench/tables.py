@@ -48,6 +48,7 @@ import io
 import math
 from collections import defaultdict
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -58,6 +59,7 @@ from fdi.metrics import Interval
 __all__ = [
     "LITERATURE",
     "REFERENCE_LABEL",
+    "LoopColumn",
     "Table",
     "Windows",
     "detection_limit",
@@ -66,6 +68,7 @@ __all__ = [
     "interval_of",
     "learning_table",
     "robustness_table",
+    "seed_words",
     "severity_multiple",
     "severity_table",
     "snr_table",
@@ -92,6 +95,45 @@ LITERATURE = (
 PAPER_PRESETS = ("paper", "paper-small")
 
 _CLASS_NAMES = ("healthy", "actuator", "sensor", "mechanical", "electrical", "software")
+
+
+@dataclass(frozen=True)
+class LoopColumn:
+    """Table 3's control-reconfiguration column: what the closed-loop study measured.
+
+    Only a diagnoser that ran in the closed loop has a value; every other
+    row of Table 3 shows ``–``.
+
+    Attributes
+    ----------
+    cells : mapping of str to str
+        Table 3 method label to its cell, for the methods that ran in the loop.
+    extra : sequence of (str, str, str)
+        ``(label, family, cell)`` of the diagnosers that ran in the loop but
+        are no method of the table (such as the online model-based residual
+        bank): one row each, ``–`` in the other columns.
+    diagnosers : str
+        Caption words naming the diagnosers that ran in the loop.
+    what : str
+        Caption words saying what a cell holds and which direction is better.
+    """
+
+    cells: Mapping[str, str] = field(default_factory=dict)
+    extra: Sequence[tuple[str, str, str]] = ()
+    diagnosers: str = ""
+    what: str = (
+        "the change in the closed speed loop's IAE that reconfiguration brings per fault "
+        "class, (IAE(reconfigure) − IAE(none)) / IAE(none), new − baseline, negative = better"
+    )
+
+    def caption(self) -> str:
+        """Return the caption sentence of the column."""
+        if not self.cells and not self.extra:
+            return "Control reconfiguration: not measured in this run (–)."
+        return (
+            f"Control reconfiguration: {self.what}; only the diagnosers that ran in the "
+            f"loop have it ({self.diagnosers or 'see the rows'}); –: not run in the loop."
+        )
 
 
 class Table:
@@ -500,20 +542,52 @@ def records_to_reach(
     return f"not reached (best {np.mean(by_n[best_n]):.2f} at {best_n})"
 
 
+def seed_words(n: int, *, what: str = "") -> str:
+    """Say how the numbers of a table come from ``n`` seeds, for its caption.
+
+    Parameters
+    ----------
+    n : int
+        Number of data-set seeds behind the numbers.
+    what : str
+        The numbers meant (e.g. ``"the other numbers"``); prefixed when given.
+
+    Returns
+    -------
+    str
+        ``"mean ± std over N seeds"`` for several seeds, ``"one seed (no spread
+        over seeds)"`` for one, ``"no runs"`` for none; a cell of one seed
+        shows its single value, never a ``±``.
+    """
+    lead = f"{what} " if what else ""
+    if n > 1:
+        return f"{lead}mean ± std over {n} seeds"
+    if n == 1:
+        return f"{lead}from 1 seed (no spread over seeds)"
+    return f"{lead}no runs" if what else "no runs"
+
+
 def _ci_words(n: int, windows: Windows | None) -> str:
-    pooled = "pooled over" if windows else "over"
-    return (
-        f"accuracy [95 % bootstrap-by-record interval], {pooled} {n} seed(s)"
-        if n
-        else "accuracy [95 % bootstrap-by-record interval]"
-    )
+    """Caption words for accuracy cells with their 95 % interval over ``n`` seeds.
+
+    Several seeds: pooled over the seeds with the per-window outcomes, else the
+    mean over seeds with the per-seed half-widths combined; one seed: that
+    seed's own bootstrap interval.
+    """
+    base = "accuracy [95 % bootstrap-by-record interval]"
+    if n > 1:
+        how = "pooled over" if windows else "mean over"
+        return f"{base}, {how} {n} seeds"
+    if n == 1:
+        return f"{base}, 1 seed"
+    return f"{base}, no runs"
 
 
 def table3(
     rows: Sequence[dict[str, Any]],
     *,
     default_snr: float = 30.0,
-    reconfiguration: dict[str, str] | None = None,
+    reconfiguration: LoopColumn | Mapping[str, str] | None = None,
     windows: Windows | None = None,
 ) -> Table:
     """Build the paper's Table 3 comparison, measured (module docstring).
@@ -524,14 +598,21 @@ def table3(
         Tidy rows (:func:`fdi.bench.results.read_tidy`).
     default_snr : float
         The SNR (dB) of the main columns.
-    reconfiguration : dict, optional
-        Label to the text of the control-reconfiguration column.
+    reconfiguration : LoopColumn or mapping, optional
+        The control-reconfiguration column: a :class:`LoopColumn`, or a
+        mapping of method label to cell (the methods that ran in the loop).
+        Rows without a cell show ``–``; the caption says which diagnosers
+        ran in the loop.
     windows : mapping, optional
         Per-window outcomes by job key (:func:`fdi.bench.results.read_windows`).
     """
     where = {"study": "table3", "preset": PAPER_PRESETS, "condition": "nominal"}
     mk = _metrics_by_key(rows)
     labels = _labels(rows, **where)
+    if reconfiguration is None or isinstance(reconfiguration, LoopColumn):
+        loop = reconfiguration or LoopColumn()
+    else:
+        loop = LoopColumn(cells=dict(reconfiguration), diagnosers=", ".join(reconfiguration))
     w0 = {**where, "snr": default_snr}
     # The lower-SNR columns take Table 3's own runs at those levels, else the SNR sweep's.
     low_snr = {**where, "study": ("table3", "snr")}
@@ -560,12 +641,14 @@ def table3(
                 _interval_cell(rows, mk, windows, lab, {**low_snr, "snr": 20.0}),
                 _interval_cell(rows, mk, windows, lab, {**low_snr, "snr": 10.0}),
                 ", ".join(handled) or "none",
-                (reconfiguration or {}).get(lab, "not measured"),
+                loop.cells.get(lab, "–"),
                 flops,
                 records_to_reach(rows, lab),
             ]
         )
-    ref = _reference_row(rows, mk, windows, where, default_snr)
+    for lab, fam, cell in loop.extra:
+        out.append([lab, fam, *["–"] * 8, cell, "–", "–"])
+    ref = _reference_row(rows, mk, windows, where, default_snr, low_snr)
     if ref is not None:
         out.append(ref)
     n = _seeds(rows, **where)
@@ -588,13 +671,13 @@ def table3(
         ],
         out,
         f"Table 3, measured: paper preset, test split by record, {_ci_words(n, windows)}; "
-        "other numbers mean ± std over seeds. Detectable windows: the healthy ones and the "
+        f"{seed_words(n, what='other numbers')}. Detectable windows: the healthy ones and the "
         "fault windows whose detectability index is at least 1 (the ideal known-signature "
         "detector finds them with at least 50 % probability at 1e-3 false alarms per "
         "window); undetectable fault windows: those below it, summed over seeds. "
         f"{REFERENCE_LABEL}: that detector's expected accuracy with perfect isolation, from "
         "the index alone. The 20 and 10 dB columns pool Table 3's and the SNR sweep's runs "
-        "at those levels. Latency: one window, warm process, perf_counter_ns.",
+        "at those levels. Latency: one window, warm process, perf_counter_ns. " + loop.caption(),
     )
 
 
@@ -604,11 +687,16 @@ def _reference_row(
     windows: Windows | None,
     where: dict[str, Any],
     default_snr: float,
+    low_snr: dict[str, Any],
 ) -> list[str] | None:
-    """Table 3's known-signature reference row; None when no index is known."""
+    """Table 3's known-signature reference row; None when no index is known.
 
-    def ref(metric: str, snr: float) -> Interval | None:
-        return interval_of(metric, _dataset_keys(rows, **where, snr=snr), mk, windows)
+    Its 20 and 10 dB cells take the data sets of the methods' cells at those
+    levels (``low_snr``: Table 3's and the SNR sweep's).
+    """
+
+    def ref(metric: str, snr: float, scope: dict[str, Any] = where) -> Interval | None:
+        return interval_of(metric, _dataset_keys(rows, **scope, snr=snr), mk, windows)
 
     main = ref("reference_accuracy", default_snr)
     if main is None or not math.isfinite(main.estimate):
@@ -633,8 +721,8 @@ def _reference_row(
         _undetectable(_dataset_keys(rows, **where, snr=default_snr), mk, windows),
         "–",
         "–",
-        _ci(ref("reference_accuracy", 15.0)),
-        _ci(ref("reference_accuracy", 10.0)),
+        _ci(ref("reference_accuracy", 20.0, low_snr)),
+        _ci(ref("reference_accuracy", 10.0, low_snr)),
         ", ".join(handled) or "none",
         "–",
         "–",
@@ -740,13 +828,10 @@ def snr_table(
             "∞: the median record is never detected)"
         )
     n = _seeds(rows, **where)
-    how = (
-        f"pooled over {n} seed(s)"
-        if metric == "accuracy" and windows
-        else f"mean ± std over {n} seed(s)"
-        if metric != "accuracy"
-        else f"over {n} seed(s)"
-    )
+    if metric == "accuracy":
+        how = _ci_words(n, windows).removeprefix("accuracy [95 % bootstrap-by-record interval], ")
+    else:
+        how = seed_words(n)
     return Table(
         f"snr_{metric}",
         ["Method"] + [f"{s:g} dB" for s in levels],
@@ -792,29 +877,36 @@ def learning_table(rows: Sequence[dict[str, Any]], *, windows: Windows | None = 
 
 
 def robustness_table(rows: Sequence[dict[str, Any]], *, windows: Windows | None = None) -> Table:
-    """Compare nominal and shifted conditions (unseen motor ±10 %, load profile)."""
+    """Compare nominal and shifted conditions (unseen motor ±10 %, load profile).
+
+    The change column is new minus baseline, as every change in the report:
+    the mean shifted accuracy minus the mean nominal one over seeds, so a
+    negative change is a loss of accuracy under the shift.
+    """
     where = {"study": "robustness"}
     mk = _metrics_by_key(rows)
     out = []
     for lab in _labels(rows, **where):
         nom = _values(rows, lab, "accuracy", study="robustness", condition="nominal")
         sh = _values(rows, lab, "accuracy", study="robustness", condition="shifted")
-        drop = (np.mean(nom) - np.mean(sh)) if nom and sh else math.nan
+        change = (np.mean(sh) - np.mean(nom)) if nom and sh else math.nan
         out.append(
             [
                 lab,
                 _interval_cell(rows, mk, windows, lab, {**where, "condition": "nominal"}),
                 _interval_cell(rows, mk, windows, lab, {**where, "condition": "shifted"}),
-                "–" if math.isnan(drop) else f"{drop:+.3f}",
+                "–" if math.isnan(change) else f"{change:+.3f}",
             ]
         )
+    n = _seeds(rows, **where)
+    over = " of the means over seeds" if n > 1 else ""
     return Table(
         "robustness",
-        ["Method", "Accuracy nominal", "Accuracy shifted", "Drop"],
+        ["Method", "Accuracy nominal", "Accuracy shifted", "Change (shifted − nominal)"],
         out,
-        f"Robustness: paper preset, shifted test records, "
-        f"{_ci_words(_seeds(rows, **where), windows)}; drop: difference of the means over "
-        "seeds.",
+        f"Robustness: paper preset, shifted test records, {_ci_words(n, windows)}; "
+        f"change: shifted minus nominal accuracy{over} (new − baseline; negative = worse "
+        "under the shift).",
     )
 
 
@@ -822,6 +914,7 @@ def extended_table(rows: Sequence[dict[str, Any]], *, windows: Windows | None = 
     """Tabulate the six-class preset: accuracy [95 % interval], macro-F1, per-class recall."""
     where = {"study": "extended", "preset": "extended"}
     mk = _metrics_by_key(rows)
+    n = _seeds(rows, **where)
     out = []
     for lab in _labels(rows, **where):
         out.append(
@@ -837,7 +930,7 @@ def extended_table(rows: Sequence[dict[str, Any]], *, windows: Windows | None = 
         ["Method", "Accuracy", "Macro-F1"] + [f"recall {c}" for c in _CLASS_NAMES],
         out,
         f"Extended preset (six classes, 25 % concurrent faults), "
-        f"{_ci_words(_seeds(rows, **where), windows)}; the others mean ± std over seeds.",
+        f"{_ci_words(n, windows)}; {seed_words(n, what='the others')}.",
     )
 
 
@@ -861,8 +954,12 @@ def _severity_caption(rows: Sequence[dict[str, Any]], what: str) -> str:
     return (
         f"Severity sweep (data sets severity-<m>: each fault at m times the detectability "
         f"limit of its mode; SNR {', '.join(snrs) or '–'}; "
-        f"{_seeds(rows, study='severity')} seed(s)): {what}"
+        f"{_seed_count(_seeds(rows, study='severity'))}): {what}"
     )
+
+
+def _seed_count(n: int) -> str:
+    return f"{n} seed" if n == 1 else f"{n} seeds"
 
 
 def severity_table(rows: Sequence[dict[str, Any]], *, windows: Windows | None = None) -> Table:
@@ -923,7 +1020,7 @@ def severity_table(rows: Sequence[dict[str, Any]], *, windows: Windows | None = 
             rows,
             "accuracy and the fraction of fault windows called healthy, each with its 95 % "
             "bootstrap-by-record interval"
-            + (", pooled over seeds" if windows else "")
+            + (", pooled over seeds" if windows and _seeds(rows, study="severity") > 1 else "")
             + f"; {REFERENCE_LABEL}: the ideal known-signature detector at 1e-3 false alarms "
             "per window, perfect isolation once it detects.",
         ),
