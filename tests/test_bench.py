@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -67,7 +68,7 @@ class ExplodingDetector(CentroidDetector):
     def fit(self, X: Any, y: Any) -> ExplodingDetector:
         if self.boom:
             raise KeyboardInterrupt
-        return super().fit(X, y)  # type: ignore[return-value]
+        return super().fit(X, y)
 
 
 @pytest.fixture(autouse=True)
@@ -298,17 +299,18 @@ def test_run_jobs_errors(tmp_path: Path) -> None:
         run_jobs(jobs + jobs, tmp_path)
     with pytest.raises(ParameterError, match="scheduler must be 'local' or an address"):
         run_jobs(jobs, tmp_path, scheduler="nowhere", progress=False)
+    # Suite loading refuses train_records=999 for 'limit'; a job built directly
+    # (or a data set of unknown size) meets the same guard when its data is built.
+    with pytest.raises(ParameterError, match="at most 49 training records; found 999"):
+        parse_suite(_doc([{"name": "toy-centroid"}], train_records=[999]))
+    big = [dataclasses.replace(j, train_records=999) for j in jobs]
     with pytest.raises(ParameterError, match="exceeds the"):
-        run_jobs(
-            parse_suite(_doc([{"name": "toy-centroid"}], train_records=[999])).jobs(),
-            tmp_path,
-            progress=False,
-        )
+        run_jobs(big, tmp_path, progress=False)
 
 
 def test_serial_and_dask_local_cluster_agree(tmp_path: Path) -> None:
     pytest.importorskip("distributed")
-    doc = _doc([{"name": "svm"}, {"name": "rule-threshold"}], seeds=[0, 1])
+    doc = _doc([{"name": "svm"}, {"name": "rule-threshold"}], presets=["paper-small"])
     doc["metrics"] = {"latency": False, "delay": False}
     jobs = parse_suite(doc).jobs()
     serial, _ = run_jobs(jobs, tmp_path / "serial", progress=False)
@@ -365,7 +367,7 @@ def test_cli_bench_list_and_run(tmp_path: Path, capsys: pytest.CaptureFixture[st
     assert "uio-mean" in capsys.readouterr().out
     suite = tmp_path / "s.toml"
     suite.write_text(
-        '[suite]\nname = "cli"\n[data]\nsnr_db = [30]\nseeds = [0]\n'
+        '[suite]\nname = "cli"\n[data]\npresets = ["paper-small"]\nsnr_db = [30]\nseeds = [0]\n'
         '[metrics]\nlatency = false\ndelay = false\n[[methods]]\nname = "toy-centroid"\n',
         encoding="utf-8",
     )
@@ -414,7 +416,7 @@ def test_reproduce_writes_report_tables_and_figures(tmp_path: Path) -> None:
     suites = tmp_path / "suites"
     suites.mkdir()
     for study in STUDIES:
-        preset = {"extended": "extended", "severity": "severity-1"}.get(study, "paper")
+        preset = {"extended": "extended", "severity": "severity-1"}.get(study, "paper-small")
         conds = '["nominal", "shifted"]' if study == "robustness" else '["nominal"]'
         sizes = '[8, "all"]' if study == "learning_curve" else '["all"]'
         name = {"snr_sweep": "snr", "learning_curve": "learning"}.get(study, study)

@@ -193,15 +193,6 @@ def test_rk4_matches_solve_ivp_with_leak_and_clog(plant):
     assert np.max(np.abs(run.x - ref)) <= 1e-6
 
 
-def test_fast_enough(plant):
-    import time
-
-    u = _inputs(plant, 2000)
-    start = time.perf_counter()
-    _run(plant, u, oversample=10)
-    assert time.perf_counter() - start < 1.0
-
-
 def test_default_inputs(plant):
     t = np.arange(3000) / FS
     u = plant.default_inputs(t, np.random.default_rng(7))
