@@ -34,6 +34,7 @@ from __future__ import annotations
 import importlib
 import os
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 from fdi.exceptions import ParameterError
@@ -62,7 +63,12 @@ FIGURES: tuple[str, ...] = (
 )
 
 
-def make_all(results_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str]) -> list[Path]:
+def make_all(
+    results_dir: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str],
+    *,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> list[Path]:
     """Draw every figure of a results folder; return the files written.
 
     Parameters
@@ -72,6 +78,9 @@ def make_all(results_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str
         ``artefacts.json``, ``examples.json``, optional ``reconfiguration.json``).
     out_dir : path-like
         Folder for the figures (created if missing).
+    progress : callable, optional
+        Called as ``progress(i, n, stem)`` before the ``i``-th of the ``n``
+        figures of :data:`FIGURES` is drawn.
 
     Returns
     -------
@@ -96,7 +105,9 @@ def make_all(results_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str
     paths: list[Path] = []
     skipped: list[str] = []
     notes: list[str] = []
-    for name in FIGURES:
+    for i, name in enumerate(FIGURES, 1):
+        if progress is not None:
+            progress(i, len(FIGURES), name)
         mod = importlib.import_module(f"paper_figures.{name}")
         try:
             got, missing = try_figure(mod.draw, folder, out)

@@ -132,3 +132,13 @@ def test_make_all_on_an_empty_folder_raises(tmp_path: Path) -> None:
         ParameterError, match=r"no figure could be drawn .*fig09_roc: results.csv not found"
     ):
         make_all(tmp_path / "res", tmp_path / "out")
+
+
+def test_make_all_reports_progress_before_each_figure(tmp_path: Path) -> None:
+    from paper_figures import FIGURES
+
+    (tmp_path / "res").mkdir()
+    seen: list[tuple[int, int, str]] = []
+    with pytest.raises(ParameterError, match="no figure could be drawn"):
+        make_all(tmp_path / "res", tmp_path / "out", progress=lambda *a: seen.append(a))
+    assert seen == [(i, len(FIGURES), name) for i, name in enumerate(FIGURES, 1)]

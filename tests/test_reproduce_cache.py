@@ -144,11 +144,12 @@ def fake_figures(monkeypatch: pytest.MonkeyPatch) -> list[str]:
     """An ``fdi.figures`` entry point drawing two figures, ``a`` and ``b``, into files."""
     drawn: list[str] = []
     pkg = types.ModuleType("fake_figures_pkg")
-    pkg.FIGURES = ("a", "b")  # type: ignore[attr-defined]
 
-    def make_all(res: Path, dest: Path) -> list[Path]:
+    def make_all(res: Path, dest: Path, progress: Any = None) -> list[Path]:
         out = []
-        for stem in ("a", "b"):
+        for i, stem in enumerate(("a", "b"), 1):
+            if progress is not None:
+                progress(i, 2, stem)
             drawn.append(stem)
             p = Path(dest) / f"{stem}.png"
             p.write_bytes(b"png " + stem.encode())

@@ -29,11 +29,11 @@ minutes on two cores, for CI and first contact.
 from __future__ import annotations
 
 import hashlib
+import inspect
 import json
 import math
 import os
 import sys
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import asdict
@@ -525,9 +525,9 @@ def make_figures(
         Folder of the figures; default ``results_dir/figures``.
     progress : callable, optional
         Called with a line of progress: ``"figures <entry point>…"`` before
-        each entry point, then ``"figures i/n <stem>"`` as each figure's PNG
-        appears (``n`` and the stems from the ``FIGURES`` tuple of the entry
-        point's module, where it has one, as :mod:`paper_figures` does).
+        each entry point, then ``"figures i/n <stem>"`` before each figure of
+        an entry point that takes a ``progress`` keyword (called as
+        ``progress(i, n, stem)``, as :func:`paper_figures.make_all` is).
     reuse : bool
         Keep the figures of an entry point whose inputs are unchanged instead
         of redrawing them: the inputs are the results folder's top-level
@@ -574,62 +574,17 @@ def make_figures(
             paths += kept
             continue
         say(f"figures {ep.name}…")
-        stems = getattr(pkg, "FIGURES", None)
-        stems = [str(s) for s in stems] if isinstance(stems, (tuple, list)) else []
-        with _FigureWatch(dest, stems, say):
-            got = [Path(p) for p in fn(res, dest)]
+        if "progress" in inspect.signature(fn).parameters:
+            drawn = fn(res, dest, progress=lambda i, n, stem: say(f"figures {i}/{n} {stem}"))
+        else:
+            drawn = fn(res, dest)
+        got = [Path(p) for p in drawn]
         paths += got
         if reuse and got and all(p.parent.resolve() == dest.resolve() for p in got):
             text = json.dumps({"key": key, "entry_point": ep.name, "files": [p.name for p in got]})
             record.parent.mkdir(parents=True, exist_ok=True)
             _write_text(record, text)
     return paths
-
-
-class _FigureWatch:
-    """Report ``figures i/n <stem>`` as each figure's PNG appears in the figure folder.
-
-    A background thread polls ``dest/<stem>.png`` for a file newer than the
-    start; on exit, the figures written but not yet reported are reported,
-    in ``stems`` order, so every figure drawn gets its line.
-    """
-
-    def __init__(self, dest: Path, stems: list[str], say: Callable[[str], None]) -> None:
-        self.dest, self.stems, self.say = dest, stems, say
-        self.done: set[str] = set()
-        self.lock = threading.Lock()
-        self.stop = threading.Event()
-        self.start_ns = time.time_ns()
-        self.thread = threading.Thread(target=self._run, daemon=True)
-
-    def _new(self, stem: str) -> bool:
-        try:
-            return (self.dest / f"{stem}.png").stat().st_mtime_ns >= self.start_ns - 10**9
-        except OSError:
-            return False
-
-    def _sweep(self) -> None:
-        with self.lock:
-            for i, stem in enumerate(self.stems, 1):
-                if stem not in self.done and self._new(stem):
-                    self.done.add(stem)
-                    self.say(f"figures {i}/{len(self.stems)} {stem}")
-
-    def _run(self) -> None:
-        while not self.stop.wait(0.2):
-            self._sweep()
-
-    def __enter__(self) -> _FigureWatch:
-        if self.stems:
-            self.thread.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop.set()
-        if self.thread.is_alive():
-            self.thread.join()
-        if self.stems:
-            self._sweep()
 
 
 def _source_digest(module: Any) -> str:
