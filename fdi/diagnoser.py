@@ -763,9 +763,11 @@ class _FusedChain:
     Used by :class:`OnlineDiagnoser` when every generator is a
     :class:`~fdi.residuals.base.LinearResidualGenerator` and every detector a
     :class:`~fdi.decision.CUSUM` with ``scale="fit"`` or ``"none"``.  The
-    stacked matrices are compiled into the kernel as constants, so a step is
-    one call with four array arguments; it gives the numbers of the generic
-    path (a test checks it).
+    stacked matrices are compiled into the kernel as constants, and the
+    sample, the filter states, the CUSUM statistics and the alarm flags share
+    one buffer, so a step is one call with one array argument (the dispatch
+    of a compiled function costs about 0.1-0.2 us per array argument); it
+    gives the numbers of the generic path (a test checks it).
     """
 
     def __init__(self, parts: list[dict[str, Any]]) -> None:
@@ -773,14 +775,19 @@ class _FusedChain:
 
         self.parts = parts
         self.nu, self.ny = parts[0]["nu"], parts[0]["ny"]
-        self._u_buf, self._y_buf = np.empty(self.nu), np.empty(self.ny)
-        self._fill_u, self._fill_y = _filler(self.nu), _filler(self.ny)
+        nu, ny = self.nu, self.ny
+        self._fill_u, self._fill_y = _filler(nu, 0), _filler(ny, nu)
         nr = sum(p["nr"] for p in parts)
         nxi = sum(p["F"].shape[0] for p in parts)
-        # One buffer for the filter states and the CUSUM statistics: one kernel argument.
-        self.state = np.zeros(nxi + 2 * nr)
-        self.xi, self.g = self.state[:nxi], self.state[nxi:]
-        self.pattern = np.zeros(len(parts), dtype=np.bool_)
+        n_gen = len(parts)
+        # One buffer, the kernel's only argument: [u | y | filter states | CUSUM g | flags].
+        self.buf = np.zeros(nu + ny + nxi + 2 * nr + n_gen)
+        self._u, self._y = self.buf[:nu], self.buf[nu : nu + ny]
+        self.xi = self.buf[nu + ny : nu + ny + nxi]
+        self.g = self.buf[nu + ny + nxi : nu + ny + nxi + 2 * nr]
+        self._flags = self.buf[nu + ny + nxi + 2 * nr :]
+        self.pattern = np.zeros(n_gen, dtype=np.bool_)
+        self._code = 0  # the code self.pattern was last set from
         #: Whether a step's code is the pattern's bit mask (bit i: generator i alarms),
         #: which then serves as its key; with more generators the code is only > 0.
         self.bits = len(parts) <= _MAX_BITS
@@ -797,8 +804,8 @@ class _FusedChain:
             drift=np.concatenate([np.full(p["nr"], p["drift"]) for p in parts]),
             h=np.array([p["h"] for p in parts]),
             owner=np.concatenate([np.full(p["nr"], i) for i, p in enumerate(parts)]),
-            nu=self.nu,
-            ny=self.ny,
+            nu=nu,
+            ny=ny,
         )
 
     @classmethod
@@ -842,73 +849,94 @@ class _FusedChain:
 
     def reset(self) -> None:
         self.g[:] = 0.0
+        self._flags[:] = 0.0
         self.pattern[:] = False
+        self._code = 0
         self.started = False
+
+    def _set_pattern(self, code: int) -> None:
+        """Bring :attr:`pattern` up to date with the flags of the last step."""
+        if code != self._code or not self.bits:
+            np.greater(self._flags, 0.0, out=self.pattern)
+            self._code = code
 
     def update(self, u: Any, y: Any) -> int:
         """Run one step; return the alarm pattern's code (0: no alarm; see ``bits``).
 
         ``u`` and ``y`` follow the rules of :class:`OnlineDiagnoser`.
         """
-        # Fast path: the kernel is compiled for contiguous float64 vectors only (the
-        # dispatcher refuses anything else with a TypeError) and returns -2 for a wrong
-        # length and -1 for a non-finite u, before any state changes.  Every refusal
-        # goes to the checked path, which converts or raises.
+        # Fast path: the sample is copied into the buffer (a sequence by unpacking, which
+        # raises for a wrong length or a non-number; a float64 vector of the right
+        # length by slice assignment) and the kernel returns -1 for a non-finite u
+        # before any state changes.  Every refusal goes to the checked path, which
+        # converts or raises naming what was wrong.
         if self.started:
-            # A sequence is copied into a preallocated vector by unpacking: a wrong
-            # length or a non-number raises, and the checked path says what was wrong.
-            uk, yk = u, y
             try:
-                if type(uk) is not np.ndarray:
-                    self._fill_u(self._u_buf, uk)
-                    uk = self._u_buf
-                if type(yk) is not np.ndarray:
-                    self._fill_y(self._y_buf, yk)
-                    yk = self._y_buf
-                code = self._step(uk, yk, self.state, self.pattern)
+                if type(u) is np.ndarray:
+                    if u.shape != self._u.shape or u.dtype != np.float64:
+                        return self._checked_update(u, y)
+                    self._u[:] = u
+                else:
+                    self._fill_u(self.buf, u)
+                if type(y) is np.ndarray:
+                    if y.shape != self._y.shape or y.dtype != np.float64:
+                        return self._checked_update(u, y)
+                    self._y[:] = y
+                else:
+                    self._fill_y(self.buf, y)
             except (TypeError, ValueError):
-                code = -3
+                return self._checked_update(u, y)
+            code = self._step(self.buf)
             if code >= 0:
+                if code != self._code or not self.bits:
+                    self._set_pattern(code)
                 return int(code)
         return self._checked_update(u, y)
 
     def _checked_update(self, u: Any, y: Any) -> int:
         """Run the step with every input rule checked in Python (first sample, odd input)."""
-        u = np.array(_check_input(u, self.nu), dtype=np.float64, order="C")
-        y = np.array(_sample("y", y, self.ny), dtype=np.float64, order="C")
+        u = _check_input(u, self.nu)
+        y = _sample("y", y, self.ny)
         if not self.started:
-            self.xi[:] = np.concatenate([p["gen"]._initial_state(u, y) for p in self.parts])
+            self.xi[:] = np.concatenate(
+                [p["gen"]._initial_state(u.astype(float), y.astype(float)) for p in self.parts]
+            )
             self.started = True
-        return int(self._step(u, y, self.state, self.pattern))
+        self._u[:] = u
+        self._y[:] = y
+        code = int(self._step(self.buf))
+        self._set_pattern(code)
+        return code
 
 
 #: Most generators whose alarm pattern fits the bits of the kernel's int64 result.
 _MAX_BITS = 62
 
 
-def _filler(n: int) -> Any:
-    """Return ``fill(buf, values)``, which writes ``n`` values into ``buf`` by unpacking.
+def _filler(n: int, offset: int) -> Any:
+    """Return ``fill(buf, values)``, which writes ``n`` values into ``buf[offset:]`` by unpacking.
 
     Unpacking raises ``ValueError`` for another number of values and ``TypeError``
     for a non-iterable; element assignment raises for a non-number.
     """
+    i0, i1, i2, i3 = offset, offset + 1, offset + 2, offset + 3
 
     def fill1(b: NDArray[np.float64], v: Any) -> None:
-        (b[0],) = v
+        (b[i0],) = v
 
     def fill2(b: NDArray[np.float64], v: Any) -> None:
-        b[0], b[1] = v
+        b[i0], b[i1] = v
 
     def fill3(b: NDArray[np.float64], v: Any) -> None:
-        b[0], b[1], b[2] = v
+        b[i0], b[i1], b[i2] = v
 
     def fill4(b: NDArray[np.float64], v: Any) -> None:
-        b[0], b[1], b[2], b[3] = v
+        b[i0], b[i1], b[i2], b[i3] = v
 
     def fill_n(b: NDArray[np.float64], v: Any) -> None:
         if len(v) != n:
             raise ValueError("wrong length")
-        b[:] = v
+        b[offset : offset + n] = v
 
     return {1: fill1, 2: fill2, 3: fill3, 4: fill4}.get(n, fill_n)
 
@@ -983,17 +1011,20 @@ def _build_kernel(**c: Any) -> Any:
         weight = np.ones(n_gen, dtype=np.int64)
 
     vec = numba.types.Array(numba.float64, 1, "C")
-    sample = numba.types.Array(numba.float64, 1, "A")
-    flags = numba.types.Array(numba.boolean, 1, "C")
+    o_x = nu + ny_model
+    o_g = o_x + nx
+    o_p = o_g + 2 * nr
 
-    @numba.njit(numba.int64(sample, sample, vec, flags), cache=False)
-    def step(u, y, state, pattern):  # type: ignore[no-untyped-def]
-        # The pattern's code (bit p: generator p alarms; 0: no alarm); nothing changes
-        # for -2 (a wrong length) and -1 (a non-finite known input).
-        if u.shape[0] != nu or y.shape[0] != ny_model:
-            return -2
-        xi = state[:nx]
-        g = state[nx:]
+    @numba.njit(numba.int64(vec), cache=False)
+    def step(buf):  # type: ignore[no-untyped-def]
+        # buf = [u | y | filter states | CUSUM g+/g- | alarm flags (1.0 = alarm)].
+        # Returns the pattern's code (bit p: generator p alarms; 0: no alarm); nothing
+        # changes for -1 (a non-finite known input).
+        u = buf[:nu]
+        y = buf[nu:o_x]
+        xi = buf[o_x:o_g]
+        g = buf[o_g:o_p]
+        pattern = buf[o_p:]
         for k in range(nu):
             if u[k] - u[k] != 0.0:  # NaN or +-inf
                 return -1
@@ -1011,7 +1042,7 @@ def _build_kernel(**c: Any) -> Any:
                 xi[:] = new
                 code = 0
                 for p in range(n_gen):
-                    if pattern[p]:
+                    if pattern[p] > 0.0:
                         code += weight[p]
                 return code
         r = np.empty(nr)
@@ -1036,7 +1067,7 @@ def _build_kernel(**c: Any) -> Any:
             new[i] = s
         xi[:] = new
         for p in range(n_gen):
-            pattern[p] = False
+            pattern[p] = 0.0
         for i in range(nr):
             z = (r[i] - loc[i]) * inv_scale[i]
             gp = g[2 * i] + z - drift[i]
@@ -1045,10 +1076,10 @@ def _build_kernel(**c: Any) -> Any:
             g[2 * i + 1] = gm if gm > 0.0 else 0.0
             o = owner[i]
             if g[2 * i] > h[o] or g[2 * i + 1] > h[o]:
-                pattern[o] = True
+                pattern[o] = 1.0
         code = 0
         for p in range(n_gen):
-            if pattern[p]:
+            if pattern[p] > 0.0:
                 code += weight[p]
         return code
 
