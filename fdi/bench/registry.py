@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from importlib.metadata import entry_points
 from typing import Any
 
+from fdi.datasets.spec import DatasetSpec
 from fdi.exceptions import ParameterError
 
 __all__ = [
@@ -263,35 +264,6 @@ def available_methods() -> dict[str, MethodSpec]:
 
 
 # ---------------------------------------------------------------- data sets
-@dataclass(frozen=True)
-class DatasetSpec:
-    """A data set a suite can name in ``[data] presets``.
-
-    Attributes
-    ----------
-    name : str
-        The preset name.
-    loader : callable
-        ``loader(seed=int, snr_db=float | "default" | None, condition=str)``
-        returns a :class:`fdi.data.Dataset` (train/val/test splits by record).
-    conditions : tuple of str
-        The conditions the loader accepts.
-    description : str
-        One line for listings.
-    train_records : int or None
-        How many records the loader's data set offers for training (its
-        train and validation splits, which a job trains on), or ``None``
-        where that is not known without building the data set.  Suite
-        loading checks ``[data] train_records`` against it.
-    """
-
-    name: str
-    loader: Callable[..., Any]
-    conditions: tuple[str, ...] = ("nominal",)
-    description: str = ""
-    train_records: int | None = None
-
-
 _DATASETS: dict[str, DatasetSpec] = {}
 _DATA_STATE = {"loaded": False}
 

@@ -133,6 +133,7 @@ from fdi._validation import check_choice, check_nonnegative, check_positive
 from fdi.data.presets import Dataset, Scenario, Split, _stack
 from fdi.data.record import Record, load_record, save_record
 from fdi.data.windows import window_record
+from fdi.datasets.spec import DatasetSpec
 from fdi.exceptions import ParameterError
 from fdi.faults import Fault
 
@@ -830,9 +831,7 @@ def _loader(preset: str) -> Any:
     return load
 
 
-def _spec(preset: str, description: str) -> Any:
-    from fdi.bench.registry import DatasetSpec
-
+def _spec(preset: str, description: str) -> DatasetSpec:
     return DatasetSpec(preset, _loader(preset), CONDITIONS, description)
 
 
