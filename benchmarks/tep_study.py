@@ -36,7 +36,7 @@ Needs the optional simulator (``pip install 'fdi-lab[tep]'``).  Steps:
    rate on every IDV 1-20 test run, the false-alarm rate on the healthy test
    runs (never used for a limit) and the detection delay (first of 6
    consecutive alarms);
-3. run the harness suite ``benchmarks/suites/tep.toml`` (SVM, kNN,
+3. run the harness suite ``fdi/bench/suites/tep.toml`` (SVM, kNN,
    PatternNet, LSTM-FNN on the 18-class ``tep`` preset, nominal and
    fresh-seed test runs);
 4. write ``OUT/tep.json`` (``table``, ``delay``, ``classification``, ``meta``;
@@ -60,7 +60,7 @@ from typing import Any
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-SUITE = ROOT / "benchmarks" / "suites" / "tep.toml"
+SUITE = ROOT / "fdi" / "bench" / "suites" / "tep.toml"
 
 #: EWMA weight of the EWMA-PCA rows: the textbook default, not tuned on these runs.
 EWMA_LAMBDA = 0.1

@@ -235,7 +235,7 @@ def _build_parser() -> argparse.ArgumentParser:
     rep = sub.add_parser(
         "reproduce",
         help="measure every method and regenerate the paper's tables and figures",
-        description="Run the studies of benchmarks/suites (Table 3/4, SNR sweep, learning "
+        description="Run the studies of fdi/bench/suites (Table 3/4, SNR sweep, learning "
         "curve, robustness, extended preset) as one cached, resumable grid and write "
         "results.csv/.parquet, tables/, figures/ and REPORT.md to --out. Interrupt it at "
         "any time: a rerun computes only the jobs that did not finish.",
@@ -255,7 +255,7 @@ def _build_parser() -> argparse.ArgumentParser:
         help="run one suite file (TOML) through the harness",
         description="Expand a suite file into its jobs (method x preset x condition x SNR x "
         "seed x training size), run them cached and resumable, write results.csv/.parquet "
-        "and manifest.json to --out and print a summary table. See benchmarks/suites/ for "
+        "and manifest.json to --out and print a summary table. See fdi/bench/suites/ for "
         "examples and fdi.bench.suite for the format.",
     )
     bench.add_argument("suite", nargs="?", help="the suite file")

@@ -186,7 +186,7 @@ def test_suite_errors(doc: dict[str, Any], match: str) -> None:
 
 
 def test_suite_files_parse_and_expand(tmp_path: Path) -> None:
-    suites = Path(__file__).resolve().parents[1] / "benchmarks" / "suites"
+    suites = Path(__file__).resolve().parents[1] / "fdi" / "bench" / "suites"
     for f in sorted(suites.glob("*.toml")):
         full, quick = load_suite(f), load_suite(f, quick=True)
         assert 0 < len(quick.jobs()) <= len(full.jobs())

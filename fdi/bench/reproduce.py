@@ -1,6 +1,6 @@
 """``fdi reproduce``: every study of the paper, measured, into one results folder and REPORT.md.
 
-The studies are the suite files of ``benchmarks/suites`` (:data:`STUDIES`):
+The studies are the suite files shipped in ``fdi/bench/suites`` (:data:`STUDIES`):
 Table 3 (and Table 4 from the same runs), the SNR sweep, the learning curve,
 the robustness (shifted-condition) study and the extended preset.  Their jobs
 run as one grid (a job shared by two studies, e.g. the 30 dB nominal runs,
@@ -37,6 +37,7 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import asdict
+from importlib import resources
 from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any
@@ -93,15 +94,29 @@ PERF_SCRIPTS: tuple[tuple[str, tuple[str, ...]], ...] = (
 
 
 def default_suites_dir() -> Path:
-    """``benchmarks/suites`` of the source tree this package was installed from."""
-    return Path(__file__).resolve().parents[2] / "benchmarks" / "suites"
+    """Folder of the study suites shipped with the package.
+
+    Returns
+    -------
+    pathlib.Path
+        The ``suites`` folder of the installed :mod:`fdi.bench` package
+        (``fdi/bench/suites`` of the source tree in an editable install),
+        holding one ``<study>.toml`` per entry of :data:`STUDIES`.
+    """
+    return Path(str(resources.files("fdi.bench") / "suites"))
+
+
+def _source_benchmarks_dir() -> Path:
+    """``benchmarks/`` of the source tree, beside the ``fdi`` package (scripts not installed)."""
+    return Path(__file__).resolve().parents[2] / "benchmarks"
 
 
 def _load_suites(suites_dir: Path, quick: bool) -> list[Suite]:
     if not suites_dir.is_dir():
         raise ParameterError(
             f"suites_dir {str(suites_dir)!r} does not exist; pass the folder holding "
-            f"{', '.join(s + '.toml' for s in STUDIES)} (benchmarks/suites of the source tree)"
+            f"{', '.join(s + '.toml' for s in STUDIES)} "
+            "(the default is fdi/bench/suites, shipped with the package)"
         )
     missing = [s for s in STUDIES if not (suites_dir / f"{s}.toml").is_file()]
     if missing:
@@ -696,7 +711,7 @@ def run_performance(out: Path, *, bench_dir: Path | None = None, timeout_s: floa
     import subprocess
     import sys
 
-    bdir = bench_dir if bench_dir is not None else default_suites_dir().parent
+    bdir = bench_dir if bench_dir is not None else _source_benchmarks_dir()
     sections: list[dict[str, Any]] = []
     for script, argv in PERF_SCRIPTS:
         path = bdir / script
@@ -888,7 +903,7 @@ def reproduce(
         Apply the suites' ``[quick]`` overrides.
     n_jobs, scheduler : see :func:`fdi.bench.runner.run_jobs`.
     suites_dir : path, optional
-        Folder of the study suites; default ``benchmarks/suites`` of the source tree.
+        Folder of the study suites; default :func:`default_suites_dir`.
     progress : bool
         Progress bar over the jobs, and a line per later phase on stderr
         (``reproduce: closed-loop study…``, ``reproduce: figures 3/11 fig09_roc``,

@@ -1,6 +1,6 @@
 """Suite files: which data, conditions, SNR levels, seeds and methods a study runs.
 
-A suite is a TOML file (examples under ``benchmarks/suites/``)::
+A suite is a TOML file (the studies of ``fdi reproduce`` under ``fdi/bench/suites/``)::
 
     [suite]
     name = "table3"
