@@ -105,6 +105,9 @@ except ImportError:  # pragma: no cover
     _HAVE_NUMBA = False
 
 _TRAINERS = ("trainlm", "trainscg", "adam")
+#: The measured channels lead :data:`~baselines.features.DC_MOTOR_CHANNELS` (then the
+#: known inputs): the default ``channels`` on that layout.
+_DC_MOTOR_MEASURED = 5
 _FEATURES = ("sample", "window")
 _YMIN, _YMAX = -1.0, 1.0
 #: Møller (1993) / MATLAB trainscg defaults.
@@ -552,8 +555,13 @@ class PatternNet(ClassifierMixin, BaseEstimator):
         ``"window"`` the :class:`~baselines.features.WindowFeatures`.  A 2-D
         matrix ``(n_samples, n_features)`` is used as is (``channels``
         ignored).
-    channels : sequence of int
-        Channels of the windows to use (default the five measured channels).
+    channels : sequence of int or None, default None
+        Channels of the windows to use.  ``None``: all channels of ``X``,
+        except on the DC-motor window layout (``channel_names`` is
+        :data:`~baselines.features.DC_MOTOR_CHANNELS` and ``X`` has its
+        seven channels), where it is the five measured channels
+        ``(0, 1, 2, 3, 4)`` without the known inputs ``voltage_cmd`` and
+        ``setpoint`` (Table 3's 5-neuron input).
     epochs : int
         Maximum number of epochs.
     max_fail : int
@@ -622,7 +630,7 @@ class PatternNet(ClassifierMixin, BaseEstimator):
         hidden: int = 10,
         trainer: str = "trainlm",
         features: str = "sample",
-        channels: Sequence[int] = (0, 1, 2, 3, 4),
+        channels: Sequence[int] | None = None,
         epochs: int = 1000,
         max_fail: int = 6,
         mu: float = 0.001,
@@ -705,9 +713,22 @@ class PatternNet(ClassifierMixin, BaseEstimator):
                 f"physics must be None or one of {PHYSICS}; found {self.physics!r}"
             )
 
-    def _window_features(self) -> WindowFeatures:
+    def _channels_for(self, n_channels: int) -> list[int] | None:
+        """Return the ``channels`` to select from windows of ``n_channels`` (None: all).
+
+        ``channels=None`` means all channels, except on the DC-motor window
+        layout (class docstring), where it is the measured channels.
+        """
+        if self.channels is not None:
+            return [int(c) for c in self.channels]
+        names = tuple(self.channel_names)
+        if names == DC_MOTOR_CHANNELS and n_channels == len(names):
+            return list(range(_DC_MOTOR_MEASURED))
+        return None
+
+    def _window_features(self, n_channels: int) -> WindowFeatures:
         return WindowFeatures(
-            channels=list(self.channels),
+            channels=self._channels_for(n_channels),
             fs=self.fs,
             physics=self.physics,
             motor=self.motor,
@@ -728,9 +749,9 @@ class PatternNet(ClassifierMixin, BaseEstimator):
                 raise ShapeError(f"X must hold at least 1 window; found shape {Xa.shape}")
             tr: SampleVector | WindowFeatures
             if self.features == "sample":
-                tr = SampleVector(channels=list(self.channels))
+                tr = SampleVector(channels=self._channels_for(Xa.shape[2]))
             else:
-                tr = self._window_features()
+                tr = self._window_features(Xa.shape[2])
             tr.fit(Xa)
             self.transformer_ = tr
             self.input_ndim_ = 3
@@ -1229,7 +1250,8 @@ class PatternNet(ClassifierMixin, BaseEstimator):
     # ------------------------------------------------------------------ persistence
     def _meta_params(self) -> dict[str, Any]:
         p = self.get_params()
-        p["channels"] = [int(c) for c in p["channels"]]
+        if p["channels"] is not None:
+            p["channels"] = [int(c) for c in p["channels"]]
         p["divide"] = [float(v) for v in p["divide"]]
         p["motor"] = _motor_json(p["motor"])
         p["channel_names"] = [str(c) for c in p["channel_names"]]
@@ -1310,9 +1332,9 @@ class PatternNet(ClassifierMixin, BaseEstimator):
             dummy = np.zeros((1, 2, est.n_features_in_))
             tr: SampleVector | WindowFeatures
             if est.features == "sample":
-                tr = SampleVector(channels=list(est.channels))
+                tr = SampleVector(channels=est._channels_for(est.n_features_in_))
             else:
-                tr = est._window_features()
+                tr = est._window_features(est.n_features_in_)
             est.transformer_ = tr.fit(dummy)
         est._fold()
         return est

@@ -346,9 +346,10 @@ def test_fit_errors(motor, kwargs, error, match):
         KalmanResidual(**params).fit(motor)
 
 
-def test_missing_R_and_Y(motor):
-    with pytest.raises(ParameterError, match="R is None and no healthy Y was given"):
-        KalmanResidual(fs=FS, outputs=OUTS).fit(motor)
+def test_without_R_and_Y_the_rated_default_is_used(motor):
+    # details of the default (rated values at DEFAULT_SNR_DB): tests/test_faces_defaults.py
+    kf = KalmanResidual(fs=FS, outputs=OUTS).fit(motor)
+    assert kf.R_.shape == (2, 2) and np.all(np.diag(kf.R_) > 0)
 
 
 def test_bad_Y_for_R(motor):
@@ -493,7 +494,6 @@ def test_ekf_defaults_and_R_from_Y(tank, tank_runs):
         ({"fs": 1.0, "R": [1.0, 1.0, 1.0]}, DCMotor(), TypeError, "plant must be a ThreeTank"),
         ({"R": [1.0, 1.0, 1.0]}, ThreeTank(), ParameterError, "fs is required"),
         ({"fs": -1.0, "R": [1.0, 1.0, 1.0]}, ThreeTank(), ParameterError, "fs must be finite"),
-        ({"fs": 1.0}, ThreeTank(), ParameterError, "R is None and no healthy Y"),
         ({"fs": 1.0, "R": [1.0, 1.0]}, ThreeTank(), ShapeError, "Incompatible dimensions of R"),
         (
             {"fs": 1.0, "R": [1.0, 1.0, 1.0], "Q": -np.eye(3)},

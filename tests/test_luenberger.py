@@ -290,7 +290,6 @@ def test_lmi_on_unobservable_pair_names_it():
     ("params", "match"),
     [
         ({"poles": [-1.0, -2.0], "bandwidth_hz": 5.0}, r"exactly one of poles and .*found both"),
-        ({}, r"exactly one of poles and bandwidth_hz .*found neither"),
         ({"poles": [-1.0, -2.0, -3.0]}, r"expected 2 \(one per state\) but found 3"),
         ({"poles": [-1.0]}, r"expected 2 \(one per state\) but found 1"),
         ({"poles": [1.0, -2.0]}, r"negative real part"),

@@ -1,6 +1,7 @@
 """The benchmark harness: suites -> jobs -> cached results -> tidy tables -> report.
 
-* :mod:`fdi.bench.registry` - method names bound to factories (:func:`register`);
+* :mod:`fdi.bench.registry` - method names bound to factories (:func:`register`) and
+  data-set names bound to loaders (:func:`register_dataset`);
 * :mod:`fdi.bench.suite` - suite TOML files (:func:`load_suite`);
 * :mod:`fdi.bench.jobs` - one job: train on the training split, score on the test split;
 * :mod:`fdi.bench.runner` - joblib or Dask execution, cached and resumable;
@@ -17,11 +18,16 @@ from pathlib import Path
 
 from fdi.bench.jobs import Job, run_job
 from fdi.bench.registry import (
+    DATASET_ENTRY_POINT_GROUP,
     ENTRY_POINT_GROUP,
+    DatasetSpec,
     MethodSpec,
+    available_datasets,
     available_methods,
+    get_dataset,
     get_method,
     register,
+    register_dataset,
     unregister,
 )
 from fdi.bench.results import manifest, read_tidy, tidy_rows, write_results
@@ -30,18 +36,23 @@ from fdi.bench.suite import Suite, load_suite, parse_suite
 from fdi.bench.tables import Table, summary_table
 
 __all__ = [
+    "DATASET_ENTRY_POINT_GROUP",
     "ENTRY_POINT_GROUP",
+    "DatasetSpec",
     "Job",
     "MethodSpec",
     "Suite",
     "Table",
+    "available_datasets",
     "available_methods",
+    "get_dataset",
     "get_method",
     "load_suite",
     "manifest",
     "parse_suite",
     "read_tidy",
     "register",
+    "register_dataset",
     "run_job",
     "run_jobs",
     "run_suite",

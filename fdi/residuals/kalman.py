@@ -56,7 +56,7 @@ References
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -73,7 +73,12 @@ from fdi.residuals.base import (
     discrete_model,
 )
 
-__all__ = ["ExtendedKalmanResidual", "KalmanResidual", "estimate_noise_variance"]
+__all__ = ["DEFAULT_SNR_DB", "ExtendedKalmanResidual", "KalmanResidual", "estimate_noise_variance"]
+
+#: Signal-to-noise ratio (dB) of the default measurement noise: with neither ``R`` nor
+#: healthy ``Y`` given, each output's noise standard deviation is its rated value
+#: times ``10 ** (-DEFAULT_SNR_DB / 20)`` (3.16 % of rated at 30 dB).
+DEFAULT_SNR_DB = 30.0
 
 #: 1 / Phi^-1(3/4): the median absolute deviation of N(0, s^2) is 0.6745 s.
 _MAD_TO_STD = 1.0 / 0.6744897501960817
@@ -204,15 +209,47 @@ def _default_Q(C: Array, R: Array) -> Array:
     return np.asarray(_Q_SCALE * np.diag(d), dtype=float)
 
 
-def _measurement_R(name: str, R: Any, Y: Any, ny: int) -> Array:
-    """``R`` validated, or estimated from healthy ``Y`` (:func:`estimate_noise_variance`)."""
+def _rated_R(name: str, plant: Any, outputs: Sequence[str]) -> Array:
+    """Default ``R``: the plant's rated output values at :data:`DEFAULT_SNR_DB` (class Notes)."""
+    rated = getattr(plant, "rated", None)
+    if not isinstance(rated, Mapping):
+        raise ParameterError(
+            f"{name} needs the measurement noise: R is None and no healthy Y was given to "
+            "fit, and the model carries no rated output values (plant.rated, as a Plant has; "
+            f"found {type(plant).__name__}); pass R= (e.g. noise_std**2 per output) or "
+            "fit(plant, U, Y)"
+        )
+    missing = [o for o in outputs if o not in rated]
+    if missing:
+        raise ParameterError(
+            f"{name} needs the measurement noise: R is None, no healthy Y was given to fit "
+            f"and the plant has no rated value for output(s) {', '.join(missing)} (rated "
+            f"channels: {', '.join(rated)}); pass R= or fit(plant, U, Y)"
+        )
+    values = np.array([float(rated[o]) for o in outputs], dtype=float)
+    bad = [o for o, v in zip(outputs, values, strict=True) if not (math.isfinite(v) and v > 0)]
+    if bad:
+        raise ParameterError(
+            f"{name}: the default R needs finite rated values > 0; found "
+            + ", ".join(f"{o}={rated[o]!r}" for o in bad)
+            + "; pass R="
+        )
+    std = values * 10.0 ** (-DEFAULT_SNR_DB / 20.0)
+    return np.asarray(np.diag(std**2), dtype=float)
+
+
+def _measurement_R(
+    name: str, R: Any, Y: Any, ny: int, plant: Any = None, outputs: Sequence[str] = ()
+) -> Array:
+    """``R`` validated, estimated from healthy ``Y``, or the rated default of ``plant``.
+
+    Order: ``R`` given; else ``Y`` given (:func:`estimate_noise_variance`); else
+    :func:`_rated_R` on ``plant`` for the model's ``outputs``.
+    """
     if R is not None:
         return _covariance("R", R, ny, definite=True)
     if Y is None:
-        raise ParameterError(
-            f"{name} needs the measurement noise: R is None and no healthy Y was given to "
-            "fit; pass R= (e.g. noise_std**2 per output) or fit(plant, U, Y)"
-        )
+        return _rated_R(name, plant, outputs)
     Yv = np.asarray(Y, dtype=float)
     if Yv.ndim != 2 or Yv.shape[1] != ny:
         raise ShapeError(
@@ -288,7 +325,8 @@ class KalmanResidual(LinearResidualGenerator):
     R : array_like of shape (n_outputs, n_outputs) or (n_outputs,), optional
         Measurement-noise covariance; positive definite.  Default: estimated
         from the healthy ``Y`` given to :meth:`fit`
-        (:func:`estimate_noise_variance`, diagonal).
+        (:func:`estimate_noise_variance`, diagonal); without ``Y``, the
+        plant's rated values at :data:`DEFAULT_SNR_DB` (see Notes).
     steady_state : bool
         True: the constant gain of the stationary filter (DARE).  False: the
         time-varying gain :math:`K_k` from :math:`P_{0|-1}` = ``P0``.
@@ -350,6 +388,18 @@ class KalmanResidual(LinearResidualGenerator):
 
     Notes
     -----
+    Default ``R`` without healthy ``Y``:
+    :math:`R = \operatorname{diag}(\sigma_j^2)` with
+    :math:`\sigma_j = y_{j,\mathrm{rated}} \cdot 10^{-\mathrm{SNR}/20}`,
+    :math:`\mathrm{SNR}` = :data:`DEFAULT_SNR_DB` = 30 dB, from the plant's
+    ``rated`` values of the used outputs: the noise of a record simulated at
+    ``snr_db=30`` on a signal at its rated value, 3.16 % of rated (on the
+    maxon motor 0.18 A on the current and 22.9 rad/s on the speed; on the
+    three-tank system 19.6 mm on each level).  A signal that runs below its
+    rated value has less noise at the same SNR, so this ``R`` errs on the
+    side of trusting the model; a model without rated values (a
+    ``StateSpace``) needs ``R`` or ``Y``.
+
     Default ``Q``: :math:`Q = 10^{-6}\operatorname{diag}(C^+ R C^{+T})`, a
     process noise a million times below the measurement noise referred to
     the states (:math:`C^+` the pseudo-inverse), state by state; a state
@@ -426,7 +476,8 @@ class KalmanResidual(LinearResidualGenerator):
         U : array_like of shape (n_samples, n_inputs), optional
             Healthy inputs (checked against ``Y`` when both are given).
         Y : array_like of shape (n_samples, n_outputs), optional
-            Healthy measurements; used to estimate ``R`` when ``R`` is None.
+            Healthy measurements; used to estimate ``R`` when ``R`` is None
+            (without them ``R`` defaults to the rated rule of the Notes).
 
         Returns
         -------
@@ -436,10 +487,10 @@ class KalmanResidual(LinearResidualGenerator):
         Raises
         ------
         ParameterError
-            If ``R`` is None and ``Y`` is not given, a covariance is not
-            symmetric or not positive (semi)definite, the disturbance
-            settings contradict each other, or the DARE has no stabilising
-            solution.
+            If ``R`` is None, ``Y`` is not given and ``plant`` has no rated
+            value for a used output, a covariance is not symmetric or not
+            positive (semi)definite, the disturbance settings contradict each
+            other, or the DARE has no stabilising solution.
         ShapeError
             If a covariance or ``Y`` has the wrong shape.
         TypeError
@@ -452,7 +503,7 @@ class KalmanResidual(LinearResidualGenerator):
         ny, nx = model.C.shape
         if U is not None and Y is not None:
             _check_fit_signals(self, model, U, Y)
-        self.R_ = _measurement_R(type(self).__name__, self.R, Y, ny)
+        self.R_ = _measurement_R(type(self).__name__, self.R, Y, ny, plant, model.outputs)
         self.Q_ = self._process_Q(plant, model)
         if not steady and self.P0 is not None:
             self.P0_ = _covariance("P0", self.P0, nx, definite=False)
@@ -800,7 +851,10 @@ class ExtendedKalmanResidual(ResidualGenerator):
         with ``C = I``).
     R : array_like of shape (3, 3) or (3,), optional
         Measurement-noise covariance; default estimated from the healthy
-        ``Y`` given to :meth:`fit` (:func:`estimate_noise_variance`).
+        ``Y`` given to :meth:`fit` (:func:`estimate_noise_variance`), or
+        without ``Y`` the rule of :class:`KalmanResidual`: each level's noise
+        standard deviation is ``h_max * 10 ** (-DEFAULT_SNR_DB / 20)``
+        (19.6 mm for the default tanks).
     whiten : bool
         Return :math:`L_k^{-1} e_k` (:math:`S_k = L_k L_k^T`), whose squared
         norm is the NIS.
@@ -880,16 +934,17 @@ class ExtendedKalmanResidual(ResidualGenerator):
             If ``plant`` is not a :class:`~fdi.plants.three_tank.ThreeTank`,
             or ``whiten``/``substeps`` has the wrong type.
         ParameterError
-            If ``fs`` is missing or invalid, ``R`` is None without ``Y``, a
-            covariance is not symmetric or not positive (semi)definite, or
-            ``substeps < 1``.
+            If ``fs`` is missing or invalid, ``R`` is None without ``Y`` and
+            the rated default cannot be formed, a covariance is not symmetric
+            or not positive (semi)definite, or ``substeps < 1``.
         ShapeError
             If a covariance or ``Y`` has the wrong shape.
         """
         if not isinstance(plant, ThreeTank):
             raise TypeError(
-                f"plant must be a ThreeTank (the EKF uses its nonlinear derivative); found "
-                f"{type(plant).__name__}"
+                "plant must be a ThreeTank (the EKF uses its nonlinear derivative, and is "
+                f"written for the three-tank system only); found {type(plant).__name__}; for "
+                "a linear(ised) plant use KalmanResidual"
             )
         fs = _check_rate(self.fs)
         _check_bool("whiten", self.whiten)
@@ -904,7 +959,7 @@ class ExtendedKalmanResidual(ResidualGenerator):
         self.model_ = model
         ny = len(model.outputs)
         self.plant_ = plant
-        self.R_ = _measurement_R(type(self).__name__, self.R, Y, ny)
+        self.R_ = _measurement_R(type(self).__name__, self.R, Y, ny, plant, model.outputs)
         self.Q_ = (
             _default_Q(model.C, self.R_)
             if self.Q is None

@@ -43,6 +43,7 @@ from fdi.exceptions import ParameterError, ShapeError
 from fdi.residuals.base import DiscreteModel, LinearForm, LinearResidualGenerator
 
 __all__ = [
+    "DEFAULT_BANDWIDTH_FRACTION",
     "LuenbergerObserver",
     "continuous_poles",
     "design_gain",
@@ -54,6 +55,9 @@ __all__ = [
 
 #: Relative spacing of the poles generated from ``bandwidth_hz``.
 _BANDWIDTH_SPREAD = 0.2
+#: Default observer bandwidth of :class:`LuenbergerObserver`, as a fraction of the
+#: sampling rate: ``bandwidth_hz = DEFAULT_BANDWIDTH_FRACTION * fs`` (fs/20).
+DEFAULT_BANDWIDTH_FRACTION = 0.05
 #: Margin of the decay-rate LMI (its left side must be >= eps I, with P >= I).
 _LMI_EPS = 1e-7
 #: The LMI is solved for decay * (1 - margin), so that the checked gain meets decay itself.
@@ -436,7 +440,8 @@ class LuenbergerObserver(LinearResidualGenerator):
         or a continuous ``StateSpace`` (discretised with a zero-order hold).
     design : {"place", "lmi"}
         ``"place"``: pole placement at ``poles`` or from ``bandwidth_hz``
-        (exactly one of them).  ``"lmi"``: spectral radius of
+        (at most one of them; with neither, the default bandwidth of
+        ``bandwidth_hz``).  ``"lmi"``: spectral radius of
         :math:`A - L C` at most ``decay``, with :math:`\lVert L \rVert_2 \le`
         ``gain_bound`` if given (:func:`lmi_observer_gain`).
     poles : array_like of shape (n_states,), optional
@@ -444,7 +449,10 @@ class LuenbergerObserver(LinearResidualGenerator):
         mapped to the discrete pole :math:`z = e^{p\,\Delta t}`.
     bandwidth_hz : float, optional
         Observer bandwidth: continuous poles
-        :math:`-2\pi f_{bw} \cdot [1, 1.2, 1.4, \dots]`.
+        :math:`-2\pi f_{bw} \cdot [1, 1.2, 1.4, \dots]`.  Default (with
+        ``design="place"`` and no ``poles``):
+        :data:`DEFAULT_BANDWIDTH_FRACTION` times the model's sampling rate,
+        :math:`f_{bw} = f_s / 20` (see Notes).
     decay : float, optional
         For ``design="lmi"``: required bound on the discrete spectral radius,
         ``0 < decay < 1`` (the error shrinks at least by this factor per sample).
@@ -457,6 +465,9 @@ class LuenbergerObserver(LinearResidualGenerator):
     ----------
     L_ : ndarray of shape (n_states, n_outputs)
         Observer gain of the discrete step.
+    bandwidth_hz_ : float or None
+        The bandwidth designed with (``bandwidth_hz`` or its default); None
+        when ``poles`` or ``design="lmi"`` set the gain.
     poles_ : ndarray of shape (n_states,)
         Discrete eigenvalues of :math:`A - L C`.
     model_ : DiscreteModel
@@ -467,6 +478,23 @@ class LuenbergerObserver(LinearResidualGenerator):
         The output names: one residual per output.
     missing_ : bool
         Whether the last streaming step had a lost sample.
+
+    Notes
+    -----
+    Default bandwidth: :math:`f_{bw} = f_s/20`, with :math:`f_s = 1/\Delta t`
+    of the discrete model (``fs``, or the ``dt`` of a discrete
+    ``StateSpace``).  It depends on the sampling rate only, so it is valid
+    for any plant: the slowest pole sits a decade below the Nyquist
+    frequency (discrete pole :math:`e^{-2\pi/20} = 0.73`) and the fastest
+    of the :math:`n`, :math:`(1 + 0.2(n-1)) f_s/20`, stays below Nyquist
+    for up to 45 states, so the ZOH map :math:`z = e^{p\Delta t}` does not
+    alias; the estimation error decays with a time constant of at most
+    :math:`20/(2\pi) \approx 3.2` samples.  The
+    maxon motor at 2 kHz gets 100 Hz, between its mechanical (36 Hz) and
+    electrical (577 Hz) poles; the three-tank system at 1 Hz gets 0.05 Hz,
+    8.6 times its fastest pole.  A chosen ``bandwidth_hz`` or ``poles``
+    trades noise on the residual (faster) against fault sensitivity at low
+    frequency (slower).
 
     Examples
     --------
@@ -519,11 +547,15 @@ class LuenbergerObserver(LinearResidualGenerator):
         return self
 
     def _design(self, model: DiscreteModel) -> LinearForm:
+        bandwidth = self.bandwidth_hz
+        if self.design == "place" and self.poles is None and bandwidth is None:
+            bandwidth = DEFAULT_BANDWIDTH_FRACTION / model.dt
+        self.bandwidth_hz_ = bandwidth if self.design == "place" else None
         L = design_gain(
             model,
             design=self.design,
             poles=self.poles,
-            bandwidth_hz=self.bandwidth_hz,
+            bandwidth_hz=bandwidth,
             decay=self.decay,
             gain_bound=self.gain_bound,
         )
