@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
@@ -314,7 +315,15 @@ def test_serial_and_dask_local_cluster_agree(tmp_path: Path) -> None:
     doc["metrics"] = {"latency": False, "delay": False}
     jobs = parse_suite(doc).jobs()
     serial, _ = run_jobs(jobs, tmp_path / "serial", progress=False)
-    dask, st = run_jobs(jobs, tmp_path / "dask", scheduler="local", n_jobs=2, progress=False)
+    # Dask's default dashboard port taken (as by another sweep on the machine): the local
+    # cluster must still start.
+    import socket
+
+    with socket.socket() as busy:
+        with contextlib.suppress(OSError):  # already taken by someone else: fine too
+            busy.bind(("", 8787))
+            busy.listen()
+        dask, st = run_jobs(jobs, tmp_path / "dask", scheduler="local", n_jobs=2, progress=False)
     assert st["computed"] == len(jobs)
     assert _metrics(serial) == _metrics(dask)
     assert [r["artefacts"]["confusion"] for r in serial] == [

@@ -258,8 +258,10 @@ def _connect(scheduler: str, n_jobs: int) -> tuple[Any, Any]:
             "(pip install 'fdi-lab[cluster]')"
         ) from exc
     if scheduler == "local":
+        # Dashboard on a free port (":0"): with the default 8787 a second sweep on the
+        # same machine fails to start its cluster ("Port 8787 is already in use").
         cluster = LocalCluster(
-            n_workers=n_jobs, threads_per_worker=1, processes=True, dashboard_address=None
+            n_workers=n_jobs, threads_per_worker=1, processes=True, dashboard_address=":0"
         )
         return Client(cluster), cluster
     if not scheduler.startswith(("tcp://", "tls://", "ucx://", "inproc://")):
