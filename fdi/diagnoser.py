@@ -855,10 +855,9 @@ class _FusedChain:
         self.started = False
 
     def _set_pattern(self, code: int) -> None:
-        """Bring :attr:`pattern` up to date with the flags of the last step."""
-        if code != self._code or not self.bits:
-            np.greater(self._flags, 0.0, out=self.pattern)
-            self._code = code
+        """Set :attr:`pattern` from the flags of the last step, whose code is ``code``."""
+        np.greater(self._flags, 0.0, out=self.pattern)
+        self._code = code
 
     def update(self, u: Any, y: Any) -> int:
         """Run one step; return the alarm pattern's code (0: no alarm; see ``bits``).
@@ -898,9 +897,7 @@ class _FusedChain:
         u = _check_input(u, self.nu)
         y = _sample("y", y, self.ny)
         if not self.started:
-            self.xi[:] = np.concatenate(
-                [p["gen"]._initial_state(u.astype(float), y.astype(float)) for p in self.parts]
-            )
+            self.xi[:] = np.concatenate([p["gen"]._initial_state(u, y) for p in self.parts])
             self.started = True
         self._u[:] = u
         self._y[:] = y

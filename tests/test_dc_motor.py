@@ -235,3 +235,45 @@ def test_cached_decimation_filter_equals_scipy_decimate() -> None:
         ours = scipy.signal.sosfilt(_decimation_sos(q).copy(), x)[::q]
         ref = scipy.signal.decimate(x, q, n=8, ftype="iir", zero_phase=False)
         np.testing.assert_array_equal(ours, ref)
+
+
+def test_compiled_pi_loop_holds_over_a_lost_reading_like_the_pid():
+    from fdi.reconfiguration.pid import PIDController
+
+    class PlainPI(PIDController):
+        """A subclass: the plant then runs the interpreted loop (PIDController.update)."""
+
+    motor = DCMotor()
+    n = 1200
+    t = np.arange(n) / FS
+    u = np.column_stack([np.zeros(n), np.full(n, 0.1 * motor.params.T_rated)])
+    reference = np.full(n, 0.5 * motor.params.w_rated)
+    noise = np.random.default_rng(3).normal(0.0, 2.0, n)
+    noise[400:405] = np.nan
+    noise[700] = np.inf
+
+    def feedback(k: int, value: float) -> float:
+        return value + float(noise[k])
+
+    feedback.additive_noise = noise  # type: ignore[attr-defined]
+    runs = []
+    for cls in (PIDController, PlainPI):
+        base = motor.speed_controller(FS)
+        ctrl = cls(kp=base.kp, ki=base.ki, fs=FS, u_min=base.u_min, u_max=base.u_max)
+        runs.append(
+            motor.run(
+                t=t,
+                fs=FS,
+                u=u,
+                faults=(),
+                rng=np.random.default_rng(0),
+                oversample=8,
+                controller=ctrl,
+                reference=reference,
+                feedback=feedback,
+            )
+        )
+    fast, slow = runs
+    np.testing.assert_array_equal(fast.u, slow.u)
+    np.testing.assert_array_equal(fast.y_true, slow.y_true)
+    assert np.all(fast.u[400:405, 0] == fast.u[399, 0])  # the command held

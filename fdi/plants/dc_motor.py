@@ -177,8 +177,12 @@ def _closed_loop_pid(
         xs[k, 1] = w_k
         r = reference[k]
         y = w_k + noise[k]
-        if math.isnan(y):
-            y = r if math.isnan(y_prev) else y_prev
+        if not math.isfinite(y):  # lost sample: hold the output, keep the state (as the PID)
+            v_cmd[k] = u_last
+            i_k, w_k = _drive_and_step(
+                k, u_last, i_k, w_k, eff, bias, vbus, vnom, load, group, Phi, Gam, v_w
+            )
+            continue
         e = r - y
         if kd > 0.0:
             tf = kd / (kp * n_filter) if kp > 0 else h
