@@ -33,14 +33,10 @@ import warnings
 
 import numpy as np
 
+from fdi.control import MPCController
+from fdi.diagnosis import OracleDiagnoser
 from fdi.plants import DCMotor
-from fdi.reconfiguration import (
-    MPCController,
-    NoReconfiguration,
-    OracleDiagnoser,
-    Scenario,
-    simulate_closed_loop,
-)
+from fdi.reconfiguration import LoopScenario, NoReconfiguration, simulate_closed_loop
 
 BUDGET_US = 1000.0
 
@@ -76,8 +72,10 @@ def main(argv: list[str] | None = None) -> int:
     def setpoint(t: np.ndarray) -> np.ndarray:
         return np.where(t < 0.3, 0.3 * p.w_rated, 0.6 * p.w_rated)
 
-    sc = Scenario(duration=args.duration, fs=fs, setpoint=setpoint, load=0.2 * p.T_rated, seed=0)
-    warm = Scenario(duration=0.05, fs=fs, setpoint=0.3 * p.w_rated, load=0.2 * p.T_rated)
+    sc = LoopScenario(
+        duration=args.duration, fs=fs, setpoint=setpoint, load=0.2 * p.T_rated, seed=0
+    )
+    warm = LoopScenario(duration=0.05, fs=fs, setpoint=0.3 * p.w_rated, load=0.2 * p.T_rated)
     print(
         f"machine: {platform.machine()}, {os.cpu_count()} cores, load average "
         f"{os.getloadavg()[0]:.1f}, python {platform.python_version()}; MPC horizon "

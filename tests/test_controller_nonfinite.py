@@ -14,17 +14,18 @@ import math
 import numpy as np
 import pytest
 
-from fdi.exceptions import ParameterError
-from fdi.plants import DCMotor
-from fdi.reconfiguration import (
-    ControlLaw,
+from fdi.control import (
     EffectivenessRLS,
     MPCController,
     PIDController,
     SlidingModeController,
     StateEstimate,
     augmented_motor_model,
+    speed_controller,
 )
+from fdi.exceptions import ParameterError
+from fdi.plants import DCMotor
+from fdi.reconfiguration import ControlLaw
 from fdi.residuals import LuenbergerObserver
 
 FS = 2000.0
@@ -168,7 +169,7 @@ def test_mpc_track_refuses_a_nonfinite_reference():
 
 # ------------------------------------------------------------ control law
 def _law():
-    law = ControlLaw(MOTOR, FS, MOTOR.speed_controller(FS))
+    law = ControlLaw(MOTOR, FS, speed_controller(MOTOR, FS))
     x0 = MOTOR.steady_state(6.0, 0.0)
     return law.start(x0, 6.0)
 

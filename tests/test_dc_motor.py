@@ -11,6 +11,7 @@ import pytest
 import scipy.integrate
 import scipy.signal
 
+from fdi.control import speed_controller
 from fdi.faults import Fault
 from fdi.plants.dc_motor import PRESETS, DCMotor, DCMotorParams
 from fdi.profiles import steps
@@ -116,7 +117,7 @@ def test_winding_fault_heats_the_motor_more_at_equal_current():
         duration=2.0,
         fs=FS,
         seed=2,
-        controller=motor.speed_controller(FS),
+        controller=speed_controller(motor, FS),
         setpoint=400.0,
         load=0.15,
     )
@@ -139,7 +140,7 @@ def test_speed_controller_tracks_setpoint_without_bump():
         motor,
         duration=2.0,
         fs=FS,
-        controller=motor.speed_controller(FS),
+        controller=speed_controller(motor, FS),
         setpoint=ref,
         load=0.05,
         seed=0,
@@ -159,7 +160,7 @@ def test_vibration_spectrum_shows_rotation_and_bearing_orders():
     motor = DCMotor()
     p = motor.params
     w = 500.0
-    kw = dict(duration=4.0, fs=FS, seed=1, controller=motor.speed_controller(FS), setpoint=w)
+    kw = dict(duration=4.0, fs=FS, seed=1, controller=speed_controller(motor, FS), setpoint=w)
     healthy = simulate(motor, **kw)
     worn = simulate(
         motor, faults=[Fault(kind="mechanical", target="bearing", magnitude=1.0)], **kw
@@ -188,7 +189,7 @@ def test_params_replace_and_ctms_preset():
 
 
 def test_compiled_pi_loop_equals_the_python_loop():
-    from fdi.reconfiguration.pid import PIDController
+    from fdi.control.pid import PIDController
 
     class PlainPI(PIDController):
         """A subclass: the plant then runs the interpreted loop."""
@@ -197,7 +198,7 @@ def test_compiled_pi_loop_equals_the_python_loop():
     fault = Fault(kind="actuator", target="drive", mode="loss", magnitude=0.2, onset=0.3)
     recs = []
     for cls in (PIDController, PlainPI):
-        base = motor.speed_controller(FS)
+        base = speed_controller(motor, FS)
         ctrl = cls(
             kp=base.kp, ki=base.ki, kd=base.kd, fs=base.fs, u_min=base.u_min, u_max=base.u_max
         )
@@ -238,7 +239,7 @@ def test_cached_decimation_filter_equals_scipy_decimate() -> None:
 
 
 def test_compiled_pi_loop_holds_over_a_lost_reading_like_the_pid():
-    from fdi.reconfiguration.pid import PIDController
+    from fdi.control.pid import PIDController
 
     class PlainPI(PIDController):
         """A subclass: the plant then runs the interpreted loop (PIDController.update)."""
@@ -258,7 +259,7 @@ def test_compiled_pi_loop_holds_over_a_lost_reading_like_the_pid():
     feedback.additive_noise = noise  # type: ignore[attr-defined]
     runs = []
     for cls in (PIDController, PlainPI):
-        base = motor.speed_controller(FS)
+        base = speed_controller(motor, FS)
         ctrl = cls(kp=base.kp, ki=base.ki, fs=FS, u_min=base.u_min, u_max=base.u_max)
         runs.append(
             motor.run(

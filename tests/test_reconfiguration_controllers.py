@@ -7,18 +7,12 @@ import math
 import numpy as np
 import pytest
 
+from fdi.control import MPCController, PIDController, SlidingModeController, speed_controller
+from fdi.diagnosis import OracleDiagnoser
 from fdi.exceptions import ParameterError, ShapeError
 from fdi.faults import Fault
 from fdi.plants import DCMotor
-from fdi.reconfiguration import (
-    MPCController,
-    NoReconfiguration,
-    OracleDiagnoser,
-    PIDController,
-    Scenario,
-    SlidingModeController,
-    simulate_closed_loop,
-)
+from fdi.reconfiguration import LoopScenario, NoReconfiguration, simulate_closed_loop
 from fdi.simulate import simulate
 
 FS = 2000.0
@@ -35,10 +29,10 @@ def test_stepper_reproduces_dc_motor_run_in_closed_loop():
         Fault(kind="electrical", target="supply", mode="sag", magnitude=0.2, onset=0.25),
     ]
     rec = simulate(
-        MOTOR, duration=0.5, fs=FS, faults=faults, controller=MOTOR.speed_controller(FS), seed=3
+        MOTOR, duration=0.5, fs=FS, faults=faults, controller=speed_controller(MOTOR, FS), seed=3
     )
     st = MOTOR.stepper(t=rec.t, fs=FS, load=rec.u[:, 1], faults=faults)
-    pid = MOTOR.speed_controller(FS)
+    pid = speed_controller(MOTOR, FS)
     v0 = MOTOR.voltage_for_speed(rec.reference[0], rec.u[0, 1])
     pid.reset(u0=v0)
     st.reset(MOTOR.steady_state(v0, rec.u[0, 1]))
@@ -169,7 +163,7 @@ FS_MPC = 1000.0
 
 
 def _mpc_loop(mpc, snr_db=None, duration=0.25, faults=()):
-    sc = Scenario(
+    sc = LoopScenario(
         duration=duration,
         fs=FS_MPC,
         setpoint=lambda t: np.where(t < 0.05, 0.3 * P.w_rated, 0.6 * P.w_rated),

@@ -6,10 +6,10 @@ import control
 import numpy as np
 import pytest
 
+from fdi.control import EffectivenessRLS, StateEstimate, augmented_motor_model, speed_controller
 from fdi.exceptions import ParameterError, ShapeError
 from fdi.faults import Fault
 from fdi.plants import DCMotor
-from fdi.reconfiguration import EffectivenessRLS, StateEstimate, augmented_motor_model
 from fdi.residuals import LuenbergerObserver
 from fdi.simulate import simulate
 
@@ -24,7 +24,7 @@ def _record(faults=(), seed=1, duration=0.6):
         duration=duration,
         fs=FS,
         snr_db=30.0,
-        controller=MOTOR.speed_controller(FS),
+        controller=speed_controller(MOTOR, FS),
         setpoint=0.5 * P.w_rated,
         load=0.2 * P.T_rated,
         faults=list(faults),

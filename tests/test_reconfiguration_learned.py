@@ -15,15 +15,10 @@ from fdi.bench.closed_loop import (
 )
 from fdi.bench.registry import get_method
 from fdi.data.windows import window_channels, window_record
+from fdi.diagnosis import CHANNELS, INPUTS, WindowDiagnoser
 from fdi.exceptions import ParameterError, ShapeError
 from fdi.plants import DCMotor
-from fdi.reconfiguration import (
-    CHANNELS,
-    INPUTS,
-    WindowDiagnoser,
-    response_table,
-    run_response_benchmark,
-)
+from fdi.reconfiguration import response_table, run_response_benchmark
 from fdi.reconfiguration.response import BENCHMARK_FAULTS
 
 FS = 2000.0

@@ -1,4 +1,4 @@
-"""The closed loop (simulate_closed_loop, Scenario), loop diagnosers and response_metrics."""
+"""The closed loop (simulate_closed_loop, LoopScenario), loop diagnosers and response_metrics."""
 
 from __future__ import annotations
 
@@ -9,28 +9,32 @@ import math
 import numpy as np
 import pytest
 
+from fdi.control import speed_controller
 from fdi.data.record import Record
 from fdi.decision import CUSUM
-from fdi.diagnoser import PAPER_CHANNELS, OnlineDiagnoser
+from fdi.diagnosis import (
+    CHANNELS,
+    IntegrityCheck,
+    OracleDiagnoser,
+    ProbaDiagnoser,
+    ResidualBank,
+    ResidualTest,
+    ScriptedDiagnoser,
+    SelectSignals,
+    motor_diagnoser,
+)
+from fdi.diagnosis.online import OnlineDiagnoser
+from fdi.diagnosis.window import PAPER_CHANNELS
 from fdi.exceptions import FaultSpecError, ParameterError, ShapeError
 from fdi.faults import Fault
 from fdi.isolation import SignatureMatrix
 from fdi.plants import DCMotor
 from fdi.reconfiguration import (
-    CHANNELS,
     ClosedLoopResult,
     Event,
-    IntegrityCheck,
+    LoopScenario,
     NoReconfiguration,
-    OracleDiagnoser,
-    ProbaDiagnoser,
-    ResidualBank,
-    ResidualTest,
-    Scenario,
-    ScriptedDiagnoser,
-    SelectSignals,
     default_policy,
-    motor_diagnoser,
     response_metrics,
     simulate_closed_loop,
 )
@@ -45,7 +49,7 @@ LOAD = 0.2 * P.T_rated
 
 
 def _scenario(faults=(), seed=2, duration=0.4, **kw):
-    return Scenario(
+    return LoopScenario(
         duration=duration, fs=FS, setpoint=W0, load=LOAD, faults=faults, seed=seed, **kw
     )
 
@@ -64,7 +68,7 @@ def test_loop_without_reconfiguration_reproduces_simulate(fault):
     sc = _scenario(faults)
     res = simulate_closed_loop(
         MOTOR,
-        MOTOR.speed_controller(FS),
+        speed_controller(MOTOR, FS),
         OracleDiagnoser(faults, FS, sc.n),
         NoReconfiguration(),
         sc,
@@ -74,7 +78,7 @@ def test_loop_without_reconfiguration_reproduces_simulate(fault):
         duration=sc.duration,
         fs=FS,
         snr_db=30.0,
-        controller=MOTOR.speed_controller(FS),
+        controller=speed_controller(MOTOR, FS),
         setpoint=W0,
         load=LOAD,
         faults=list(faults),
@@ -95,7 +99,7 @@ def test_paired_runs_share_everything_before_the_onset_and_the_record_round_trip
     sigma = sc.noise_std(MOTOR)
     faulty = simulate_closed_loop(
         MOTOR,
-        MOTOR.speed_controller(FS),
+        speed_controller(MOTOR, FS),
         OracleDiagnoser(sc.faults, FS, sc.n),
         default_policy(),
         sc,
@@ -103,7 +107,7 @@ def test_paired_runs_share_everything_before_the_onset_and_the_record_round_trip
     )
     healthy = simulate_closed_loop(
         MOTOR,
-        MOTOR.speed_controller(FS),
+        speed_controller(MOTOR, FS),
         OracleDiagnoser((), FS, sc.n),
         default_policy(),
         sc.without_faults(),
@@ -125,36 +129,36 @@ def test_paired_runs_share_everything_before_the_onset_and_the_record_round_trip
 
 def test_scenario_validation():
     with pytest.raises(ParameterError, match="duration must be > 0"):
-        Scenario(duration=0.0)
+        LoopScenario(duration=0.0)
     with pytest.raises(ParameterError, match="at least 2 samples"):
-        Scenario(duration=1e-4, fs=FS)
+        LoopScenario(duration=1e-4, fs=FS)
     with pytest.raises(TypeError, match="faults must be a sequence of Fault"):
-        Scenario(duration=1.0, faults=("x",))
+        LoopScenario(duration=1.0, faults=("x",))
     with pytest.raises(FaultSpecError, match="fault onset must lie inside the run"):
-        Scenario(
+        LoopScenario(
             duration=1.0,
             faults=(Fault(kind="mechanical", target="load", magnitude=0.1, onset=2.0),),
         )
     with pytest.raises(ParameterError, match="seed must be a non-negative int"):
-        Scenario(duration=1.0, seed=-1)
+        LoopScenario(duration=1.0, seed=-1)
     with pytest.raises(ParameterError, match="oversample must be an int"):
-        Scenario(duration=1.0, oversample=20)
+        LoopScenario(duration=1.0, oversample=20)
     with pytest.raises(ParameterError, match="snr_db must be finite"):
-        Scenario(duration=1.0, snr_db=math.inf)
-    sc = Scenario(
+        LoopScenario(duration=1.0, snr_db=math.inf)
+    sc = LoopScenario(
         duration=1.0, faults=Fault(kind="mechanical", target="load", magnitude=0.1, onset=0.5)
     )
     assert sc.n == 2000 and sc.onset == 0.5 and sc.without_faults().faults == ()
-    np.testing.assert_array_equal(Scenario(duration=0.1, snr_db=None).noise_std(MOTOR), 0.0)
+    np.testing.assert_array_equal(LoopScenario(duration=0.1, snr_db=None).noise_std(MOTOR), 0.0)
 
 
 def test_simulate_closed_loop_errors():
     sc = _scenario(duration=0.01)
-    pid = MOTOR.speed_controller(FS)
+    pid = speed_controller(MOTOR, FS)
     diag = OracleDiagnoser((), FS, sc.n)
     with pytest.raises(TypeError, match="plant must be a DCMotor"):
         simulate_closed_loop(object(), pid, diag, NoReconfiguration(), sc)
-    with pytest.raises(TypeError, match="scenario must be a Scenario"):
+    with pytest.raises(TypeError, match="scenario must be a LoopScenario"):
         simulate_closed_loop(MOTOR, pid, diag, NoReconfiguration(), {"duration": 1.0})
     with pytest.raises(TypeError, match="diagnoser must have reset"):
         simulate_closed_loop(MOTOR, pid, object(), NoReconfiguration(), sc)
@@ -264,7 +268,7 @@ def test_select_signals_runs_an_online_diagnoser_on_its_own_signals():
         duration=1.0,
         fs=FS,
         snr_db=30.0,
-        controller=MOTOR.speed_controller(FS),
+        controller=speed_controller(MOTOR, FS),
         setpoint=W0,
         load=LOAD,
         seed=9,
@@ -368,7 +372,7 @@ def _synthetic(base: ClosedLoopResult, k0: int) -> ClosedLoopResult:
 def test_response_metrics_on_a_constructed_response():
     sc = _scenario(duration=0.1)
     base = simulate_closed_loop(
-        MOTOR, MOTOR.speed_controller(FS), OracleDiagnoser((), FS, sc.n), NoReconfiguration(), sc
+        MOTOR, speed_controller(MOTOR, FS), OracleDiagnoser((), FS, sc.n), NoReconfiguration(), sc
     )
     k0 = 100
     res = _synthetic(base, k0)
@@ -405,7 +409,7 @@ def test_response_metrics_on_a_constructed_response():
 def test_response_metrics_errors():
     sc = _scenario(duration=0.02)
     res = simulate_closed_loop(
-        MOTOR, MOTOR.speed_controller(FS), OracleDiagnoser((), FS, sc.n), NoReconfiguration(), sc
+        MOTOR, speed_controller(MOTOR, FS), OracleDiagnoser((), FS, sc.n), NoReconfiguration(), sc
     )
     with pytest.raises(ParameterError, match="onset is required for a run without faults"):
         response_metrics(res)

@@ -5,26 +5,25 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from fdi.control import augmented_motor_model, speed_controller
+from fdi.control.estimators import StateEstimate
+from fdi.diagnosis import ScriptedDiagnoser, SelectSignals
 from fdi.exceptions import ParameterError, ShapeError
 from fdi.plants import DCMotor
 from fdi.reconfiguration import (
     ClassPolicy,
     ControlLaw,
     ElectricalDerate,
+    LoopScenario,
     NoReconfiguration,
     Policy,
-    Scenario,
-    ScriptedDiagnoser,
-    SelectSignals,
     SwitchController,
     VirtualSensor,
-    augmented_motor_model,
     default_policy,
     response_table,
     run_response_case,
     simulate_closed_loop,
 )
-from fdi.reconfiguration.estimators import StateEstimate
 from fdi.residuals import LuenbergerObserver
 
 FS = 2000.0
@@ -40,16 +39,16 @@ class SlowDown:
 
     def reconfigure(self, diagnosis, law):
         self.calls.append((diagnosis.k, diagnosis.fault_class, diagnosis.previous))
-        return law.switch_controller(MOTOR.speed_controller(FS, bandwidth_hz=5.0))
+        return law.switch_controller(speed_controller(MOTOR, FS, bandwidth_hz=5.0))
 
 
 def test_a_user_policy_plugs_in_without_touching_the_loop_and_unknown_keeps_the_law():
     user = SlowDown()
     assert isinstance(user, Policy)
     pol = ClassPolicy({3: user})
-    sc = Scenario(duration=0.2, fs=FS, setpoint=0.5 * P.w_rated, load=0.2 * P.T_rated, seed=1)
+    sc = LoopScenario(duration=0.2, fs=FS, setpoint=0.5 * P.w_rated, load=0.2 * P.T_rated, seed=1)
     diag = ScriptedDiagnoser([(0.05, 3), (0.1, -1), (0.15, 0)], FS)
-    res = simulate_closed_loop(MOTOR, MOTOR.speed_controller(FS), diag, pol, sc)
+    res = simulate_closed_loop(MOTOR, speed_controller(MOTOR, FS), diag, pol, sc)
     assert user.calls == [(100, 3, 0)]
     details = [e.detail for e in res.events_of("reconfiguration")]
     # class 3 -> the user's switch; -1 (unknown) keeps it; 0 restores the nominal PI.
@@ -59,9 +58,9 @@ def test_a_user_policy_plugs_in_without_touching_the_loop_and_unknown_keeps_the_
 
 def test_restore_on_unknown_and_the_default_table():
     pol = ClassPolicy({2: VirtualSensor()}, on_unknown="restore")
-    sc = Scenario(duration=0.1, fs=FS, setpoint=0.5 * P.w_rated, load=0.2 * P.T_rated, seed=1)
+    sc = LoopScenario(duration=0.1, fs=FS, setpoint=0.5 * P.w_rated, load=0.2 * P.T_rated, seed=1)
     diag = ScriptedDiagnoser([(0.02, 2), (0.05, -1)], FS)
-    res = simulate_closed_loop(MOTOR, MOTOR.speed_controller(FS), diag, pol, sc)
+    res = simulate_closed_loop(MOTOR, speed_controller(MOTOR, FS), diag, pol, sc)
     # The scripted onset (sample 40) is the diagnosis itself: the PI's state from before
     # that sample's command is put back (nothing to undo yet, but the event says so).
     assert [e.detail for e in res.events_of("reconfiguration")] == [
@@ -89,10 +88,10 @@ def test_policy_and_law_errors():
     with pytest.raises(TypeError, match="controller must have reset"):
         ControlLaw(MOTOR, FS, object())
     with pytest.raises(ParameterError, match="eta_min must lie in"):
-        ControlLaw(MOTOR, FS, MOTOR.speed_controller(FS), eta_min=2.0)
+        ControlLaw(MOTOR, FS, speed_controller(MOTOR, FS), eta_min=2.0)
     with pytest.raises(ParameterError, match="feedforward_hz must be > 0"):
-        ControlLaw(MOTOR, FS, MOTOR.speed_controller(FS), feedforward_hz=0.0)
-    law = ControlLaw(MOTOR, FS, MOTOR.speed_controller(FS))
+        ControlLaw(MOTOR, FS, speed_controller(MOTOR, FS), feedforward_hz=0.0)
+    law = ControlLaw(MOTOR, FS, speed_controller(MOTOR, FS))
     with pytest.raises(ParameterError, match="feedback mode must be one of"):
         law.use_feedback("guess")
     with pytest.raises(ParameterError, match="limit must be > 0"):
@@ -125,9 +124,9 @@ def test_benchmark_helpers_errors():
     with pytest.raises(TypeError, match="must be a sequence of names"):
         SelectSignals(NoDiag(), inputs="voltage_cmd")
     with pytest.raises(ShapeError, match="noise_std must hold"):
-        sc = Scenario(duration=0.01, fs=FS)
+        sc = LoopScenario(duration=0.01, fs=FS)
         simulate_closed_loop(
-            MOTOR, MOTOR.speed_controller(FS), NoDiag(), NoReconfiguration(), sc, noise_std=[0.0]
+            MOTOR, speed_controller(MOTOR, FS), NoDiag(), NoReconfiguration(), sc, noise_std=[0.0]
         )
 
 

@@ -21,10 +21,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from fdi.control import speed_controller
 from fdi.plants import DCMotor
 from fdi.reconfiguration import (
+    LoopScenario,
     NoReconfiguration,
-    Scenario,
     calibrate_motor_diagnoser,
     criteria,
     response_metrics,
@@ -103,15 +104,17 @@ def test_the_model_based_diagnoser_isolates_each_benchmark_fault_in_closed_loop(
 
 def test_no_false_alarm_on_a_fresh_healthy_run(diagnoser):
     p = MOTOR.params
-    sc = Scenario(duration=2.0, fs=FS, setpoint=0.5 * p.w_rated, load=0.2 * p.T_rated, seed=321)
+    sc = LoopScenario(
+        duration=2.0, fs=FS, setpoint=0.5 * p.w_rated, load=0.2 * p.T_rated, seed=321
+    )
     res = simulate_closed_loop(
-        MOTOR, MOTOR.speed_controller(FS), diagnoser, NoReconfiguration(), sc
+        MOTOR, speed_controller(MOTOR, FS), diagnoser, NoReconfiguration(), sc
     )
     assert np.all(res.diagnosis == 0)
 
 
 def test_the_report_criteria_table_states_what_is_met(rows):
-    from fdi.bench.reproduce import _criteria_table
+    from fdi.bench.report import _criteria_table
 
     crit = criteria(rows)
     tab = _criteria_table(crit, {1: "actuator", 2: "sensor"})

@@ -16,18 +16,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from fdi.control import PIDController, speed_controller
 from fdi.decision import CUSUM, ChiSquareTest
 from fdi.decision.cusum import lindley
-from fdi.diagnoser import OnlineDiagnoser
+from fdi.diagnosis import ScriptedDiagnoser
+from fdi.diagnosis.online import OnlineDiagnoser
 from fdi.exceptions import ParameterError
 from fdi.faults import Fault
 from fdi.plants import DCMotor
 from fdi.reconfiguration import (
     ClassPolicy,
     ControlLaw,
-    PIDController,
-    Scenario,
-    ScriptedDiagnoser,
+    LoopScenario,
     VirtualActuator,
     VirtualSensor,
     calibrate_motor_diagnoser,
@@ -110,7 +110,7 @@ class _Recorder:
 
 
 def test_change_point_is_the_sample_after_the_last_zero_and_the_bank_reports_it(diagnoser):
-    sc = Scenario(
+    sc = LoopScenario(
         duration=0.6,
         fs=FS,
         setpoint=0.5 * P.w_rated,
@@ -126,7 +126,7 @@ def test_change_point_is_the_sample_after_the_last_zero_and_the_bank_reports_it(
             seen.append((diagnosis.k, diagnosis.onset))
 
     rec = _Recorder(diagnoser)
-    simulate_closed_loop(MOTOR, MOTOR.speed_controller(FS), rec, Spy(), sc)
+    simulate_closed_loop(MOTOR, speed_controller(MOTOR, FS), rec, Spy(), sc)
     g = np.array(rec.g)
     first = next(j for j, cp in enumerate(rec.cp) if cp is not None and j >= 590)
     comp = int(np.argmax(g[first]))
@@ -139,7 +139,7 @@ def test_change_point_is_the_sample_after_the_last_zero_and_the_bank_reports_it(
 
 
 def test_pid_snapshot_restore_and_the_law_rollback():
-    pid = MOTOR.speed_controller(FS)
+    pid = speed_controller(MOTOR, FS)
     pid.reset(u0=3.0)
     state = pid.snapshot()
     pid.update(100.0, 50.0)
@@ -149,7 +149,7 @@ def test_pid_snapshot_restore_and_the_law_rollback():
     with pytest.raises(ParameterError, match="integral"):
         pid.restore((float("nan"), 0.0))
 
-    law = ControlLaw(MOTOR, FS, MOTOR.speed_controller(FS), history=50)
+    law = ControlLaw(MOTOR, FS, speed_controller(MOTOR, FS), history=50)
     x0 = MOTOR.steady_state(5.0, 0.0)
     law.start(x0, 5.0)
     integrals = []
@@ -166,7 +166,7 @@ def test_pid_snapshot_restore_and_the_law_rollback():
     assert law.controller.hold_band_ == pytest.approx(0.02 * x0[1])
     assert law.controller._hold_left == round(0.01 * FS)
     with pytest.raises(ParameterError, match="history must be an int >= 1; found 0"):
-        ControlLaw(MOTOR, FS, MOTOR.speed_controller(FS), history=0)
+        ControlLaw(MOTOR, FS, speed_controller(MOTOR, FS), history=0)
     with pytest.raises(TypeError, match="rollback must be a bool; found int"):
         VirtualSensor(rollback=1)
 
@@ -200,11 +200,11 @@ def test_held_integral_waits_for_the_error_band_then_integrates():
 def test_a_late_onset_estimate_cannot_leave_a_lasting_offset():
     # A scripted diagnosis 10 ms after a speed-sensor bias, its onset the diagnosis itself:
     # the rollback undoes nothing, and the held integral is released after 10 ms.
-    from fdi.reconfiguration.response import _scenario
+    from fdi.reconfiguration.response import benchmark_scenario
 
-    sc = _scenario(MOTOR, 2, 0, FS, 30.0, 0.6, 0.3)
+    sc = benchmark_scenario(MOTOR, 2, 0, FS, 30.0, 0.6, 0.3)
     diag = ScriptedDiagnoser([(0.3 + 20 / FS, 2)], FS)
-    res = simulate_closed_loop(MOTOR, MOTOR.speed_controller(FS), diag, default_policy(), sc)
+    res = simulate_closed_loop(MOTOR, speed_controller(MOTOR, FS), diag, default_policy(), sc)
     err = np.abs(res.reference[-200:] - res.speed[-200:])
     assert np.median(err) < 0.02 * res.reference[-1]
 
@@ -226,9 +226,9 @@ def test_rollback_lowers_the_iae_of_a_sensor_bias_and_is_off_on_request(diagnose
 
 
 def test_a_false_diagnosis_with_rollback_stays_bumpless_in_steady_state():
-    sc = Scenario(duration=0.3, fs=FS, setpoint=0.5 * P.w_rated, load=0.2 * P.T_rated, seed=2)
+    sc = LoopScenario(duration=0.3, fs=FS, setpoint=0.5 * P.w_rated, load=0.2 * P.T_rated, seed=2)
     diag = ScriptedDiagnoser([(0.1, 1), (0.2, 0)], FS)
-    res = simulate_closed_loop(MOTOR, MOTOR.speed_controller(FS), diag, default_policy(), sc)
+    res = simulate_closed_loop(MOTOR, speed_controller(MOTOR, FS), diag, default_policy(), sc)
     k = 200
     # The scripted onset is the diagnosis sample: nothing to undo, the command hardly moves.
     assert abs(res.command[k + 1] - res.command[k - 1]) < 0.5

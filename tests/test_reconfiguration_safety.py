@@ -5,17 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from fdi.control import MPCController, SlidingModeController, speed_controller
+from fdi.diagnosis import ScriptedDiagnoser
 from fdi.plants import DCMotor
 from fdi.reconfiguration import (
     ClassPolicy,
     DisturbanceFeedforward,
     ElectricalDerate,
     HoldAndPredict,
-    MPCController,
+    LoopScenario,
     NoReconfiguration,
-    Scenario,
-    ScriptedDiagnoser,
-    SlidingModeController,
     SwitchController,
     VirtualActuator,
     VirtualSensor,
@@ -48,9 +47,9 @@ POLICIES = {
 def test_a_false_diagnosis_keeps_a_healthy_loop_bounded_and_on_its_reference(policy, fault_class):
     make = POLICIES[policy]
     pol = default_policy() if make is None else ClassPolicy({fault_class: make()})
-    sc = Scenario(duration=T_END, fs=FS, setpoint=W0, load=0.2 * P.T_rated, seed=4)
+    sc = LoopScenario(duration=T_END, fs=FS, setpoint=W0, load=0.2 * P.T_rated, seed=4)
     diag = ScriptedDiagnoser([(T_ON, fault_class), (T_OFF, 0)], FS)
-    res = simulate_closed_loop(MOTOR, MOTOR.speed_controller(FS), diag, pol, sc)
+    res = simulate_closed_loop(MOTOR, speed_controller(MOTOR, FS), diag, pol, sc)
     changes = res.events_of("reconfiguration")
     assert changes and changes[0].sample == round(T_ON * FS) + 1  # the policy did act
     e = np.abs(res.reference - res.speed)
@@ -65,12 +64,12 @@ def test_a_false_diagnosis_keeps_a_healthy_loop_bounded_and_on_its_reference(pol
 
 
 def _steady_switch(controller_factory, snr_db=None, setpoint=W0):
-    sc = Scenario(
+    sc = LoopScenario(
         duration=0.2, fs=FS, setpoint=setpoint, load=0.2 * P.T_rated, snr_db=snr_db, seed=5
     )
     diag = ScriptedDiagnoser([(0.1, 3), (0.15, 0)], FS)
     pol = ClassPolicy({3: SwitchController(controller_factory)})
-    return simulate_closed_loop(MOTOR, MOTOR.speed_controller(FS), diag, pol, sc)
+    return simulate_closed_loop(MOTOR, speed_controller(MOTOR, FS), diag, pol, sc)
 
 
 @pytest.mark.parametrize(
@@ -113,10 +112,10 @@ def test_switch_during_a_transient_steps_no_more_than_the_new_controllers_propor
 
 
 def test_no_reconfiguration_policy_never_changes_the_law():
-    sc = Scenario(duration=0.2, fs=FS, setpoint=W0, load=0.2 * P.T_rated, seed=4)
+    sc = LoopScenario(duration=0.2, fs=FS, setpoint=W0, load=0.2 * P.T_rated, seed=4)
     res = simulate_closed_loop(
         MOTOR,
-        MOTOR.speed_controller(FS),
+        speed_controller(MOTOR, FS),
         ScriptedDiagnoser([(0.05, 1), (0.1, 2)], FS),
         NoReconfiguration(),
         sc,

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from fdi.plants.base import Controller, Plant, PlantRun
-from fdi.plants.dc_motor import PRESETS, DCMotor, DCMotorParams
+from fdi.plants.dc_motor import PRESETS, DCMotor, DCMotorParams, SpeedPIGains
 from fdi.plants.three_tank import ThreeTank, ThreeTankParams
 
 __all__ = [
@@ -13,6 +13,7 @@ __all__ = [
     "DCMotorParams",
     "Plant",
     "PlantRun",
+    "SpeedPIGains",
     "ThreeTank",
     "ThreeTankParams",
 ]

@@ -1,3 +1,4 @@
+# Over 700 lines: one plant; its parameters, compiled kernels and stepper share the model.
 r"""Permanent-magnet DC motor driven through an H-bridge from a DC supply.
 
 Electromechanical part (linear, the model residual generators are designed on):
@@ -43,7 +44,7 @@ import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import control
 import numba
@@ -57,9 +58,8 @@ from fdi.exceptions import ParameterError, ShapeError
 from fdi.faults import Fault
 from fdi.plants.base import Controller, Feedback, Plant, PlantRun
 from fdi.profiles import random_steps
-from fdi.reconfiguration.pid import PIDController
 
-__all__ = ["PRESETS", "DCMotor", "DCMotorParams", "DCMotorStepper"]
+__all__ = ["PRESETS", "DCMotor", "DCMotorParams", "DCMotorStepper", "SpeedPIGains"]
 
 _RPM = 2.0 * math.pi / 60.0
 
@@ -168,7 +168,7 @@ def _closed_loop_pid(
     Gam: NDArray[np.float64],
     xs: NDArray[np.float64],
     v_w: NDArray[np.float64],
-) -> None:  # pragma: no cover - compiled; equal to PIDController.update in the loop (tested)
+) -> None:  # pragma: no cover - compiled; equal to PIDController.update (tested)
     kp, ki, kd, h, u_min, u_max, n_filter, t_track = gains
     integral, derivative, y_prev, u_last = state
     i_k, w_k = i0, w0
@@ -200,6 +200,19 @@ def _closed_loop_pid(
             k, vc, i_k, w_k, eff, bias, vbus, vnom, load, group, Phi, Gam, v_w
         )
     state[0], state[1], state[2], state[3] = integral, derivative, y_prev, u_last
+
+
+class SpeedPIGains(NamedTuple):
+    """Suggested gains of a discrete PI speed controller (:meth:`DCMotor.speed_pi_gains`)."""
+
+    #: Proportional gain (V s/rad).
+    kp: float
+    #: Integral gain (V/rad).
+    ki: float
+    #: Lower output limit (V).
+    u_min: float
+    #: Upper output limit (V).
+    u_max: float
 
 
 @dataclass(frozen=True)
@@ -472,22 +485,23 @@ class DCMotor(Plant):
         current = (p.b * speed + load) / p.Kt
         return float(p.R * current + p.Ke * speed)
 
-    def speed_controller(self, fs: float, *, bandwidth_hz: float = 20.0) -> PIDController:
-        """Return a discrete PI speed controller tuned for this motor.
+    def speed_pi_gains(self, fs: float, *, bandwidth_hz: float = 20.0) -> SpeedPIGains:
+        """Return suggested gains of a discrete PI speed controller for this motor.
 
         The integral time cancels the mechanical pole, ``Ti = tau_m``, and
         ``kp = 2 pi f_c tau_m / G0`` with the static gain
         ``G0 = Kt / (Kt Ke + R b)`` gives an open loop of about
         ``2 pi f_c / s`` (crossover ``f_c = bandwidth_hz``).  Output limited
-        to the rated voltage; back-calculation anti-windup.
+        to the rated voltage.  :func:`fdi.control.speed_controller` builds the
+        controller from them.
         """
         p = self.params
-        fs = check_positive("fs", fs)
+        check_positive("fs", fs)
         wc = 2.0 * math.pi * check_positive("bandwidth_hz", bandwidth_hz)
         g0 = p.Kt / (p.Kt * p.Ke + p.R * p.b)
         kp = wc * p.tau_m / g0
         ki = kp / p.tau_m
-        return PIDController(kp, ki, fs=fs, u_min=-p.V_rated, u_max=p.V_rated)
+        return SpeedPIGains(kp, ki, -p.V_rated, p.V_rated)
 
     # ------------------------------------------------------------- profiles
     def default_inputs(
@@ -651,42 +665,29 @@ class DCMotor(Plant):
                 v_w,
             )
         noise = getattr(feedback, "additive_noise", None)
-        fast_pid = (
-            closed
+        # A controller may offer its recursion in compiled form (PIDController does).
+        compiled_form = getattr(controller, "compiled_form", None)
+        load_state = getattr(controller, "load_compiled_state", None)
+        form = (
+            compiled_form()
+            if closed
             and not stuck
             and noise is not None
-            and type(controller) is PIDController
-            and controller.hold_band_ is None
+            and callable(compiled_form)
+            and callable(load_state)
+            else None
         )
-        if fast_pid:
-            # Closed loop with a PI(D) on the noisy speed: the same recursion, compiled.
-            assert isinstance(controller, PIDController) and reference is not None
-            pid = controller
-            state = np.array(
-                [
-                    pid.integral_,
-                    pid.derivative_,
-                    np.nan if pid.y_prev_ is None else pid.y_prev_,
-                    pid.u_,
-                ]
-            )
+        fast_pid = form is not None
+        if form is not None:
+            # Closed loop with a plain PI(D) on the noisy speed: the same recursion, compiled.
+            assert controller is not None and reference is not None
+            pid_params, state = form
             _closed_loop_pid(
                 i_k,
                 w_k,
                 np.ascontiguousarray(reference, dtype=float),
                 np.ascontiguousarray(noise, dtype=float),
-                np.array(
-                    [
-                        pid.kp,
-                        pid.ki,
-                        pid.kd,
-                        1.0 / pid.fs,
-                        pid.u_min,
-                        pid.u_max,
-                        pid.n_filter,
-                        pid.tracking_time,
-                    ]
-                ),
+                pid_params,
                 state,
                 v_cmd,
                 np.asarray(eff, dtype=float),
@@ -700,9 +701,8 @@ class DCMotor(Plant):
                 xs,
                 v_w,
             )
-            pid.integral_, pid.derivative_ = float(state[0]), float(state[1])
-            pid.y_prev_ = float(state[2])
-            pid.u_ = float(state[3])
+            assert load_state is not None
+            load_state(state)
         for k in range(0 if (closed and not fast_pid) or stuck else n, n):
             xs[k, 0] = i_k
             xs[k, 1] = w_k

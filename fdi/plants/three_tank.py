@@ -1,3 +1,4 @@
+# Over 700 lines: one plant class (model, linearisation, simulation) and its parameter checks.
 r"""The nonlinear three-tank benchmark (COSY / Amira DTS200).
 
 Three cylindrical tanks of cross-section :math:`A` are connected in series,

@@ -25,7 +25,7 @@ policy.
 Noise level: the white noise of each channel has the standard deviation that
 :func:`fdi.simulate.simulate` gives the *fault-free* loop of the same
 scenario under the motor's nominal PI controller
-(:meth:`fdi.plants.DCMotor.speed_controller`), eq. (10): the sensors' noise
+(:func:`fdi.control.speed_controller`), eq. (10): the sensors' noise
 is a property of the scenario, so every controller and policy is compared on
 the very same noise samples.  Vibration and rotor angle are not simulated
 in closed loop: the record has no vibration channel.
@@ -42,19 +42,21 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fdi._validation import as_signal, check_finite_number, check_positive
+from fdi.control import speed_controller
 from fdi.data.record import Record
+from fdi.diagnosis.streaming import CHANNELS
 from fdi.exceptions import FaultSpecError, ParameterError, ShapeError
 from fdi.faults import CHANNEL_KINDS, CLASS_NAMES, Fault
-from fdi.reconfiguration.diagnosers import CHANNELS
 from fdi.reconfiguration.policies import ControlLaw, Diagnosis
+from fdi.simulate import ChannelChain, simulate
 
-__all__ = ["ClosedLoopResult", "Event", "Scenario", "simulate_closed_loop"]
+__all__ = ["ClosedLoopResult", "Event", "LoopScenario", "simulate_closed_loop"]
 
 ProfileArg = float | NDArray[np.float64] | Callable[[NDArray[np.float64]], Any] | None
 
 
 @dataclass(frozen=True, eq=False)
-class Scenario:
+class LoopScenario:
     """One closed-loop experiment: operating profile, faults, noise and seed.
 
     Parameters
@@ -133,7 +135,7 @@ class Scenario:
         """Earliest fault onset (s), or None without faults."""
         return min((f.onset for f in self.faults), default=None)
 
-    def without_faults(self) -> Scenario:
+    def without_faults(self) -> LoopScenario:
         """Return the same scenario with no fault (the paired healthy run)."""
         return replace(self, faults=())
 
@@ -150,8 +152,6 @@ class Scenario:
 
     def noise_std(self, plant: Any) -> NDArray[np.float64]:
         """Noise standard deviation of every plant channel (module docstring), in plant order."""
-        from fdi.simulate import simulate
-
         if self.snr_db is None:
             return np.zeros(len(plant.channels))
         ref, load = self.profiles(plant)
@@ -160,7 +160,7 @@ class Scenario:
             duration=self.duration,
             fs=self.fs,
             snr_db=self.snr_db,
-            controller=plant.speed_controller(self.fs),
+            controller=speed_controller(plant, self.fs),
             setpoint=ref,
             load=load,
             seed=self.seed,
@@ -214,7 +214,7 @@ class ClosedLoopResult:
     speed, current, temperature : ndarray of shape (n,)
         True speed (rad/s), current (A) and winding temperature (°C).
     y, y_clean : ndarray of shape (n, 4)
-        Measured channels :data:`~fdi.reconfiguration.diagnosers.CHANNELS`,
+        Measured channels :data:`~fdi.diagnosis.streaming.CHANNELS`,
         with and without noise (faults included in both).
     command, applied : ndarray of shape (n,)
         Commanded voltage and the winding voltage the drive applied.
@@ -305,7 +305,7 @@ class ClosedLoopResult:
 
 
 def _check_plant(plant: Any) -> None:
-    for name in ("stepper", "voltage_for_speed", "steady_state", "speed_controller"):
+    for name in ("stepper", "voltage_for_speed", "steady_state", "speed_pi_gains"):
         if not callable(getattr(plant, name, None)):
             raise TypeError(
                 f"plant must be a DCMotor (with {name}()); found {type(plant).__name__}"
@@ -317,7 +317,7 @@ def simulate_closed_loop(
     controller: Any,
     diagnoser: Any,
     policy: Any,
-    scenario: Scenario,
+    scenario: LoopScenario,
     *,
     noise_std: Any = None,
     law_options: dict[str, Any] | None = None,
@@ -335,13 +335,13 @@ def simulate_closed_loop(
         :class:`~fdi.reconfiguration.MPCController`.
     diagnoser : object
         Streaming diagnoser: ``reset()``, ``update(u, y) -> int`` with the
-        signals of :mod:`fdi.reconfiguration.diagnosers`, optional ``onset_``.
+        signals of :mod:`fdi.diagnosis.streaming`, optional ``onset_``.
     policy : object
         ``reconfigure(diagnosis, law) -> str | None``.
-    scenario : Scenario
+    scenario : LoopScenario
         Profiles, faults, noise and seed.
     noise_std : array_like of shape (len(plant.channels),), optional
-        Noise levels to use instead of :meth:`Scenario.noise_std` (pass them
+        Noise levels to use instead of :meth:`LoopScenario.noise_std` (pass them
         to run several arms of one scenario without recomputing).
     law_options : dict, optional
         Keyword arguments of :class:`~fdi.reconfiguration.policies.ControlLaw`.
@@ -350,11 +350,9 @@ def simulate_closed_loop(
     -------
     ClosedLoopResult
     """
-    from fdi.simulate import _ChannelChain
-
     _check_plant(plant)
-    if not isinstance(scenario, Scenario):
-        raise TypeError(f"scenario must be a Scenario; found {type(scenario).__name__}")
+    if not isinstance(scenario, LoopScenario):
+        raise TypeError(f"scenario must be a LoopScenario; found {type(scenario).__name__}")
     for name in ("reset", "update"):
         if not callable(getattr(diagnoser, name, None)):
             raise TypeError(
@@ -395,7 +393,7 @@ def simulate_closed_loop(
     noise = z * sigma
     rated = plant.rated
     chains = [
-        _ChannelChain(
+        ChannelChain(
             [f for f in scenario.faults if f.kind in CHANNEL_KINDS and f.target == ch],
             rated[ch],
             t,

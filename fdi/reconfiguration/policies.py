@@ -1,3 +1,4 @@
+# Over 700 lines: the control law the policies change and the small policies acting on it.
 r"""Reconfiguration policies and the control law they change.
 
 A **policy** is an object with one method,
@@ -25,7 +26,7 @@ current (*virtual sensor*) or the measurement with lost and frozen samples
 replaced by that estimate (*hold and predict*); :math:`1/\hat\eta` rescales
 the command by the estimated drive effectiveness (*virtual actuator*, the
 recursive-least-squares estimate of
-:class:`~fdi.reconfiguration.estimators.EffectivenessRLS`); :math:`v_{ff} =
+:class:`~fdi.control.estimators.EffectivenessRLS`); :math:`v_{ff} =
 R \hat T_f / K_t` feeds the observer's load-torque estimate, low-pass
 filtered, forward (*disturbance observer*); :math:`I_{lim}` limits the quasi-static current
 (:math:`\tau_e \ll 1/f_s`, so :math:`i \approx (v - K_e\omega)/R`) and
@@ -64,13 +65,14 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from fdi._validation import check_in_range, check_positive
-from fdi.exceptions import ParameterError
-from fdi.faults import CLASS_NAMES
-from fdi.reconfiguration.estimators import (
+from fdi.control.estimators import (
     EffectivenessRLS,
     StateEstimate,
     augmented_motor_model,
 )
+from fdi.exceptions import ParameterError
+from fdi.faults import CLASS_NAMES
+from fdi.residuals.luenberger import LuenbergerObserver
 
 __all__ = [
     "FEEDBACK_MODES",
@@ -206,7 +208,6 @@ class ControlLaw:
         peak_current: float | None = None,
         history: int = 400,
     ) -> None:
-        from fdi.residuals.luenberger import LuenbergerObserver
 
         for name in ("reset", "update"):
             if not callable(getattr(controller, name, None)):

@@ -40,11 +40,20 @@ from typing import Any
 import numpy as np
 
 from fdi._validation import check_in_range
+from fdi.control import speed_controller
+from fdi.diagnosis.bank import motor_diagnoser
+from fdi.diagnosis.streaming import OracleDiagnoser
 from fdi.exceptions import ParameterError
 from fdi.faults import CLASS_NAMES, Fault
+from fdi.metrics import detection_delay
+from fdi.plants.dc_motor import DCMotor
+from fdi.reconfiguration.loop import LoopScenario, simulate_closed_loop
+from fdi.reconfiguration.policies import NoReconfiguration, default_policy
+from fdi.simulate import simulate
 
 __all__ = [
     "BENCHMARK_FAULTS",
+    "benchmark_scenario",
     "calibrate_motor_diagnoser",
     "criteria",
     "response_metrics",
@@ -66,11 +75,6 @@ BENCHMARK_FAULTS: dict[int, dict[str, Any]] = {
 _SETPOINT = 0.5
 _LOAD = 0.2
 _BUDGET_NS = 1_000_000  # 1 kHz
-
-
-def _first(mask: np.ndarray) -> int | None:
-    idx = np.flatnonzero(mask)
-    return int(idx[0]) if idx.size else None
 
 
 def response_metrics(
@@ -126,15 +130,13 @@ def response_metrics(
     else:
         last = int(np.flatnonzero(outside)[-1])
         out["recovery_time"] = (last + 1) / fs
-    diag = result.diagnosis[k0:]
-    d = _first(diag != 0)
-    out["detection_delay"] = math.inf if d is None else d / fs
+    diag = result.diagnosis
+    out["detection_delay"] = detection_delay(diag != 0, k0, fs)
     true_class = int(result.labels[k0]) if k0 < result.labels.size else 0
     if true_class == 0:
         out["isolation_delay"] = math.nan
     else:
-        i = _first(diag == true_class)
-        out["isolation_delay"] = math.inf if i is None else i / fs
+        out["isolation_delay"] = detection_delay(diag == true_class, k0, fs)
     rec = [ev.sample for ev in result.events if ev.kind == "reconfiguration"]
     after = [s for s in rec if s > k0]
     out["reconfiguration_delay"] = (min(after) - k0) / fs if after else math.inf
@@ -175,11 +177,8 @@ def calibrate_motor_diagnoser(
     ``records`` runs of ``duration`` s of the benchmark operating point under
     the motor's nominal PI controller (:func:`fdi.simulate.simulate`, seeds
     ``seed, seed + 1, ...``, disjoint from the benchmark's), then
-    :func:`~fdi.reconfiguration.diagnosers.motor_diagnoser`.
+    :func:`~fdi.diagnosis.bank.motor_diagnoser`.
     """
-    from fdi.reconfiguration.diagnosers import motor_diagnoser
-    from fdi.simulate import simulate
-
     p = motor.params
     healthy = [
         simulate(
@@ -187,7 +186,7 @@ def calibrate_motor_diagnoser(
             duration=duration,
             fs=fs,
             snr_db=snr_db,
-            controller=motor.speed_controller(fs),
+            controller=speed_controller(motor, fs),
             setpoint=_SETPOINT * p.w_rated,
             load=_LOAD * p.T_rated,
             seed=seed + s,
@@ -197,7 +196,7 @@ def calibrate_motor_diagnoser(
     return motor_diagnoser(motor, fs, healthy, false_alarm_rate=false_alarm_rate)
 
 
-def _scenario(
+def benchmark_scenario(
     motor: Any,
     fault_class: int,
     seed: int,
@@ -205,14 +204,30 @@ def _scenario(
     snr_db: float,
     duration: float,
     onset: float,
-) -> Any:
-    from fdi.reconfiguration.loop import Scenario
+) -> LoopScenario:
+    """Build the closed-loop scenario of one case of the response benchmark.
 
+    Parameters
+    ----------
+    motor : DCMotor
+        The plant; its rated speed and torque scale the setpoint and the load.
+    fault_class : int
+        0 (fault-free) or a key of :data:`BENCHMARK_FAULTS`.
+    seed : int
+        Scenario seed (noise and fault draws).
+    fs, snr_db, duration, onset : float
+        Sampling rate (Hz), measurement SNR (dB), run length and fault onset (s).
+
+    Returns
+    -------
+    LoopScenario
+        Constant setpoint and load, the class's benchmark fault at ``onset``.
+    """
     p = motor.params
     faults: tuple[Fault, ...] = ()
     if fault_class != 0:
         faults = (Fault(onset=onset, **BENCHMARK_FAULTS[fault_class]),)
-    return Scenario(
+    return LoopScenario(
         duration=duration,
         fs=fs,
         setpoint=_SETPOINT * p.w_rated,
@@ -245,10 +260,6 @@ def run_response_case(
     :func:`~fdi.reconfiguration.policies.default_policy` and the motor's
     nominal PI).
     """
-    from fdi.reconfiguration.diagnosers import OracleDiagnoser
-    from fdi.reconfiguration.loop import simulate_closed_loop
-    from fdi.reconfiguration.policies import NoReconfiguration, default_policy
-
     if fault_class not in (0, *BENCHMARK_FAULTS):
         raise ParameterError(
             f"fault_class must be 0 or one of {sorted(BENCHMARK_FAULTS)}; found {fault_class!r}"
@@ -258,9 +269,9 @@ def run_response_case(
     make_policy = default_policy if policy is None else policy
 
     def make_controller() -> Any:
-        return motor.speed_controller(fs) if controller is None else controller()
+        return speed_controller(motor, fs) if controller is None else controller()
 
-    sc = _scenario(motor, fault_class, seed, fs, snr_db, duration, onset)
+    sc = benchmark_scenario(motor, fault_class, seed, fs, snr_db, duration, onset)
     sigma = sc.noise_std(motor)
     out: dict[str, Any] = {"scenario": sc}
 
@@ -287,7 +298,7 @@ def run_response_benchmark(
 ) -> list[dict[str, Any]]:
     """Fault class x diagnoser x {none, reconfigure, oracle} (module docstring).
 
-    Scenario: the maxon RE 40 at half its rated speed against a fifth of its
+    LoopScenario: the maxon RE 40 at half its rated speed against a fifth of its
     rated torque (constant setpoint and load), SNR ``snr_db``, the fault of
     :data:`BENCHMARK_FAULTS` at 0.5 s, metrics over the 0.5 s after it
     (``quick``: 0.3 s after an onset at 0.3 s and half the calibration data).
@@ -295,7 +306,7 @@ def run_response_benchmark(
     Parameters
     ----------
     seeds : sequence of int
-        Scenario seeds (profiles and noise).
+        LoopScenario seeds (profiles and noise).
     quick : bool
         Shorter runs and calibration, for smoke tests.
     motor : DCMotor, optional
@@ -307,7 +318,7 @@ def run_response_benchmark(
     diagnosers : mapping of str to diagnoser, optional
         Streaming diagnosers by name; default ``{"model-based":
         calibrate_motor_diagnoser(...)}``.  A learned model enters through
-        :class:`~fdi.reconfiguration.diagnosers.ProbaDiagnoser`.
+        :class:`~fdi.diagnosis.streaming.ProbaDiagnoser`.
 
     Returns
     -------
@@ -316,8 +327,6 @@ def run_response_benchmark(
         ``diagnoser``, ``arm`` (``none``, ``reconfigure`` or ``oracle``),
         ``seed`` and the :func:`response_metrics`.
     """
-    from fdi.plants.dc_motor import DCMotor
-
     motor = DCMotor() if motor is None else motor
     if diagnosers is None:
         # 11 x (5 s - warm-up) > 1e5 healthy samples: the least a 1e-4 threshold rests on.

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
 
 from fdi._validation import check_finite_number, check_nonnegative, check_positive
 from fdi.exceptions import ParameterError
 
-__all__ = ["PIDController"]
+__all__ = ["PIDController", "speed_controller"]
 
 
 def _reference(r: float) -> float:
@@ -200,8 +204,79 @@ class PIDController:
         self.u_ = u
         return u
 
+    def compiled_form(self) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+        """Return the gains and state of the plain PI(D) recursion, or None.
+
+        A simulator that runs the recursion of :meth:`update` as compiled code
+        (:meth:`fdi.plants.DCMotor.simulate_closed`) reads the parameters
+        ``(kp, ki, kd, 1/fs, u_min, u_max, n_filter, tracking_time)`` and the
+        state ``(integral_, derivative_, y_prev_ or NaN, u_)``, then hands the
+        final state back through :meth:`load_compiled_state`.  None when the
+        recursion is not the plain one: a subclass (which may override
+        :meth:`update`) or a held integrator (:meth:`hold`).
+        """
+        if type(self) is not PIDController or self.hold_band_ is not None:
+            return None
+        params = np.array(
+            [
+                self.kp,
+                self.ki,
+                self.kd,
+                1.0 / self.fs,
+                self.u_min,
+                self.u_max,
+                self.n_filter,
+                self.tracking_time,
+            ]
+        )
+        state = np.array(
+            [
+                self.integral_,
+                self.derivative_,
+                np.nan if self.y_prev_ is None else self.y_prev_,
+                self.u_,
+            ]
+        )
+        return params, state
+
+    def load_compiled_state(self, state: NDArray[np.float64]) -> None:
+        """Take back the state a compiled run of the recursion ended in (:meth:`compiled_form`)."""
+        self.integral_, self.derivative_ = float(state[0]), float(state[1])
+        self.y_prev_ = float(state[2])
+        self.u_ = float(state[3])
+
     def __repr__(self) -> str:
         return (
             f"PIDController(kp={self.kp:.4g}, ki={self.ki:.4g}, kd={self.kd:.4g}, "
             f"fs={self.fs:g}, u_min={self.u_min:g}, u_max={self.u_max:g})"
         )
+
+
+def speed_controller(plant: Any, fs: float, *, bandwidth_hz: float = 20.0) -> PIDController:
+    """Return the discrete PI speed controller a plant suggests.
+
+    Parameters
+    ----------
+    plant : object
+        A plant with ``speed_pi_gains(fs, bandwidth_hz=...)`` returning
+        ``(kp, ki, u_min, u_max)`` (:meth:`fdi.plants.DCMotor.speed_pi_gains`:
+        the integral time cancels the mechanical pole, crossover at
+        ``bandwidth_hz``, output limited to the rated voltage).
+    fs : float
+        Sampling frequency in Hz.
+    bandwidth_hz : float, default 20.0
+        Crossover frequency of the open loop in Hz.
+
+    Returns
+    -------
+    PIDController
+        The PI controller with back-calculation anti-windup.
+    """
+    gains = getattr(plant, "speed_pi_gains", None)
+    if not callable(gains):
+        raise ParameterError(
+            "plant must suggest speed-loop gains through speed_pi_gains(fs, bandwidth_hz=...); "
+            f"{type(plant).__name__} has no such method"
+        )
+    kp, ki, u_min, u_max = gains(fs, bandwidth_hz=bandwidth_hz)
+    return PIDController(kp, ki, fs=fs, u_min=u_min, u_max=u_max)

@@ -46,8 +46,8 @@ import math
 from typing import Any
 
 from fdi._validation import check_finite_number, check_positive
+from fdi.control.pid import _reference
 from fdi.exceptions import ParameterError
-from fdi.reconfiguration.pid import _reference
 
 __all__ = ["SlidingModeController"]
 

@@ -19,7 +19,7 @@ on the exact ZOH model :math:`x = (i, \omega)` of the motor, with
 :math:`\ell_1` penalty :math:`\mu`, so the programme is always feasible), and
 applies :math:`v_0` (receding horizon).  The state :math:`\hat x_k` and the
 load :math:`\hat T` come from a Luenberger observer of the load-augmented
-model (:func:`~fdi.reconfiguration.estimators.augmented_motor_model`) on the
+model (:func:`~fdi.control.estimators.augmented_motor_model`) on the
 measured speed, driven by the applied voltage :math:`\hat\eta v`; the load
 state makes the speed tracking offset-free.  :math:`\hat\eta` (drive
 effectiveness), :math:`V_{max}`, :math:`\Delta V_{max}`, :math:`I_{max}`,
@@ -40,8 +40,10 @@ from typing import Any
 import numpy as np
 
 from fdi._validation import check_finite_number, check_positive
+from fdi.control.estimators import StateEstimate, augmented_motor_model
+from fdi.control.pid import _reference
 from fdi.exceptions import ParameterError
-from fdi.reconfiguration.pid import _reference
+from fdi.residuals.luenberger import LuenbergerObserver
 
 __all__ = ["MPCController"]
 
@@ -151,9 +153,6 @@ class MPCController:
         backend: str = "cvxpy",
     ) -> None:
         import cvxpy as cp
-
-        from fdi.reconfiguration.estimators import StateEstimate, augmented_motor_model
-        from fdi.residuals.luenberger import LuenbergerObserver
 
         self.fs = check_positive("fs", fs)
         if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon < 1:
