@@ -8,15 +8,10 @@ from sklearn.base import clone
 from sklearn.exceptions import NotFittedError
 from sklearn.metrics import f1_score
 
-from fdi.data import make_dataset
+from fdi.datasets import make_dataset
 from fdi.decision import CUSUM, GLR, ChiSquareTest
-from fdi.diagnoser import (
-    DECISIONS,
-    PAPER_CHANNELS,
-    RESIDUALS,
-    ModelBasedDiagnoser,
-    OnlineDiagnoser,
-)
+from fdi.diagnosis.online import OnlineDiagnoser
+from fdi.diagnosis.window import DECISIONS, PAPER_CHANNELS, RESIDUALS, ModelBasedDiagnoser
 from fdi.exceptions import ParameterError, ShapeError
 from fdi.faults import Fault
 from fdi.isolation import SignatureMatrix

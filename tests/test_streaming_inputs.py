@@ -1,6 +1,6 @@
 """Input rules of the streaming diagnoser: shapes, lost samples and non-finite inputs.
 
-The fused (compiled) and the generic path of :class:`fdi.diagnoser.OnlineDiagnoser`
+The fused (compiled) and the generic path of :class:`fdi.diagnosis.OnlineDiagnoser`
 must accept and refuse the same samples and give the same numbers, and both must
 agree with the batch path (generator ``residuals`` + detector ``predict``).
 """
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from fdi.decision import CUSUM
-from fdi.diagnoser import OnlineDiagnoser
+from fdi.diagnosis.online import OnlineDiagnoser
 from fdi.exceptions import ParameterError, ShapeError
 from fdi.faults import Fault
 from fdi.plants import DCMotor

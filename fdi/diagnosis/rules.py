@@ -1,7 +1,7 @@
 """A rule-based diagnoser: thresholds on the residuals and a fixed expert rule table.
 
 The "traditional rule-based" method of the paper's Table 3.  The thresholds
-are those of :class:`~fdi.diagnoser.ModelBasedDiagnoser` (each residual
+are those of :class:`~fdi.diagnosis.ModelBasedDiagnoser` (each residual
 statistic calibrated on healthy windows for ``false_alarm_rate``); the class
 is NOT learned from faulty data but read off a fixed table derived from the
 structure of the residuals (which faults each one can see):
@@ -29,6 +29,8 @@ import numpy as np
 from numpy.typing import NDArray
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.utils.validation import check_is_fitted
+
+from fdi.diagnosis.window import ModelBasedDiagnoser
 
 __all__ = ["RuleBasedDiagnoser"]
 
@@ -69,8 +71,6 @@ class RuleBasedDiagnoser(ClassifierMixin, BaseEstimator):
         y : array_like of shape (n_windows,)
             Integer classes, 0 healthy.
         """
-        from fdi.diagnoser import ModelBasedDiagnoser
-
         self.diagnoser_ = ModelBasedDiagnoser(
             plant=self.plant, fs=self.fs, false_alarm_rate=self.false_alarm_rate
         ).fit(X, y)
