@@ -52,7 +52,7 @@ from fdi.exceptions import FaultSpecError, NyquistError, NyquistWarning, Paramet
 from fdi.faults import CHANNEL_KINDS, CLASS_NAMES, Fault
 from fdi.plants.base import Controller, Plant, PlantRun
 
-__all__ = ["DEFAULT_MAX_BYTES", "MIN_SNR_DB", "estimate_bytes", "simulate"]
+__all__ = ["DEFAULT_MAX_BYTES", "MIN_SNR_DB", "ChannelChain", "estimate_bytes", "simulate"]
 
 _PRE_NOISE = ("bias", "drift", "gain")
 _MAX_CALIBRATION_RUNS = 5
@@ -72,8 +72,17 @@ def _fault_rng(seed: int, fault: Fault) -> np.random.Generator:
     return np.random.default_rng([seed, 3, key])
 
 
-class _ChannelChain:
-    """Measurement chain of one channel; ``apply`` works on blocks, carrying hold state."""
+class ChannelChain:
+    """The measurement chain of one sensor channel: its sensor faults on the clean signal.
+
+    Built once per run from the channel's faults, the channel's rated value
+    (fault magnitudes are fractions of it), the sample times, the sampling
+    rate and the run seed (each fault draws from its own seeded stream).
+    ``apply`` takes the chain over a block of samples and carries the hold
+    state (stuck and frozen values) from one block to the next, so the
+    closed loop (:func:`fdi.reconfiguration.simulate_closed_loop`) applies it
+    sample by sample with the same result as :func:`simulate` on the whole run.
+    """
 
     def __init__(
         self, faults: Sequence[Fault], rated: float, t: NDArray[np.float64], fs: float, seed: int
@@ -127,13 +136,29 @@ class _ChannelChain:
         self.reset()
 
     def reset(self) -> None:
+        """Forget the held values: the next block starts the run afresh."""
         self.prev_clean = math.nan
         self.prev_noisy = math.nan
 
     def apply(
         self, values: NDArray[np.float64], noise: NDArray[np.float64], k0: int
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Clean and noisy readings for the samples ``k0 .. k0 + len(values) - 1``."""
+        """Return the clean and noisy readings of the samples ``k0 .. k0 + len(values) - 1``.
+
+        Parameters
+        ----------
+        values : ndarray of shape (n,)
+            The channel's true values of the block.
+        noise : ndarray of shape (n,)
+            The block's measurement noise.
+        k0 : int
+            Index of the block's first sample in the run.
+
+        Returns
+        -------
+        tuple of ndarray
+            The faulted readings without and with the noise.
+        """
         m = values.shape[0]
         sl = slice(k0, k0 + m)
         v = values.astype(float, copy=True)
@@ -312,7 +337,7 @@ def simulate(
     controller : Controller, optional
         Closed-loop operation: the controller sees the plant's measured
         feedback channel (the DC motor's ``speed``, noise and sensor faults
-        included) and sets the first input.  ``DCMotor.speed_controller(fs)``
+        included) and sets the first input.  ``fdi.control.speed_controller(motor, fs)``
         gives a tuned PI.
     setpoint : float, array of shape (n,) or callable, optional
         Reference of the closed loop; defaults to the plant's random setpoint
@@ -428,7 +453,7 @@ def simulate(
     rated = plant.rated
     plant_faults = [f for f in faults if f.kind not in CHANNEL_KINDS]
     chains = [
-        _ChannelChain(
+        ChannelChain(
             [f for f in faults if f.kind in CHANNEL_KINDS and f.target == ch],
             rated[ch],
             t,

@@ -9,7 +9,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from fdi.data import FAULT_RANGES, Dataset, Record, make_dataset, window_record
+from fdi.data import Dataset, Record, window_record
+from fdi.datasets import FAULT_RANGES, make_dataset
 from fdi.faults import FAULT_CLASSES, Fault
 from fdi.plants.dc_motor import DCMotor
 from fdi.simulate import simulate

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from fdi.control import speed_controller
 from fdi.faults import FAULT_CLASSES, Fault
 from fdi.plants.dc_motor import DCMotor
 from fdi.simulate import simulate
@@ -26,7 +27,7 @@ def motor():
 def pair(motor, fault, *, closed=False, snr_db=None, duration=1.5, seed=11):
     kw = dict(duration=duration, fs=FS, seed=seed, snr_db=snr_db)
     if closed:
-        kw["controller"] = motor.speed_controller(FS)
+        kw["controller"] = speed_controller(motor, FS)
     return simulate(motor, **kw), simulate(motor, faults=[fault], **kw)
 
 

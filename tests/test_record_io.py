@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 import fdi
-from fdi.data.presets import Dataset, make_dataset
+from fdi.control import speed_controller
+from fdi.data.dataset import Dataset
 from fdi.data.record import (
     FORMAT_VERSION,
     Record,
@@ -20,6 +21,7 @@ from fdi.data.record import (
     load_record,
     save_record,
 )
+from fdi.datasets.motor import make_dataset
 from fdi.exceptions import ParameterError
 from fdi.faults import Fault
 from fdi.plants.dc_motor import DCMotor
@@ -73,7 +75,7 @@ def records() -> dict[str, Record]:
             faults=CLOSED_FAULTS,
             snr_db=25.0,
             seed=5,
-            controller=motor.speed_controller(2000.0),
+            controller=speed_controller(motor, 2000.0),
         ),
         "tank": simulate(
             ThreeTank(),

@@ -10,6 +10,7 @@ from typing import Any
 import pytest
 
 from fdi.bench import registry
+from fdi.datasets import registry as data_registry
 from fdi.exceptions import ParameterError
 
 
@@ -26,8 +27,8 @@ def fresh(monkeypatch: pytest.MonkeyPatch) -> Any:
     """The registries as a new process has them: nothing loaded yet."""
     monkeypatch.setattr(registry, "_REGISTRY", {})
     monkeypatch.setattr(registry, "_STATE", {"builtin": False, "entry_points": False})
-    monkeypatch.setattr(registry, "_DATASETS", {})
-    monkeypatch.setattr(registry, "_DATA_STATE", {"loaded": False})
+    monkeypatch.setattr(data_registry, "_DATASETS", {})
+    monkeypatch.setattr(data_registry, "_DATA_STATE", {"loaded": False})
     return registry
 
 
@@ -83,7 +84,7 @@ def test_register_dataset_argument_errors(fresh: Any) -> None:
 
 
 def test_dc_motor_presets_know_their_training_records(fresh: Any) -> None:
-    # train + val records per class (the split of fdi.data.make_dataset)
+    # train + val records per class (the split of fdi.datasets.make_dataset)
     assert fresh.get_dataset("paper").train_records == 168
     assert fresh.get_dataset("paper-small").train_records == 32
     assert fresh.get_dataset("limit").train_records == 49

@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from fdi.control import speed_controller
+from fdi.control.pid import PIDController
 from fdi.faults import Fault
 from fdi.plants.dc_motor import DCMotor
 from fdi.plants.three_tank import ThreeTank
-from fdi.reconfiguration.pid import PIDController
 from fdi.simulate import simulate
 
 FS = 2000.0
@@ -29,7 +30,7 @@ def test_snr_of_every_channel_within_0p3_db_open_loop(snr_db):
 def test_snr_of_every_channel_within_0p3_db_closed_loop(snr_db):
     motor = DCMotor()
     rec = simulate(
-        motor, duration=10.0, fs=FS, snr_db=snr_db, seed=4, controller=motor.speed_controller(FS)
+        motor, duration=10.0, fs=FS, snr_db=snr_db, seed=4, controller=speed_controller(motor, FS)
     )
     np.testing.assert_allclose(measured_snr(rec), snr_db, atol=0.3)
 
@@ -81,10 +82,10 @@ def test_controller_saw_exactly_the_recorded_speed(fault):
         snr_db=30.0,
         seed=5,
         faults=faults,
-        controller=motor.speed_controller(FS),
+        controller=speed_controller(motor, FS),
     )
     # Replay the recorded measurement through a fresh copy of the controller.
-    pid: PIDController = motor.speed_controller(FS)
+    pid: PIDController = speed_controller(motor, FS)
     pid.reset(u0=motor.voltage_for_speed(rec.reference[0], rec.u[0, 1]))
     speed = rec.channel("speed")
     replay = np.array([pid.update(r, y) for r, y in zip(rec.reference, speed, strict=True)])

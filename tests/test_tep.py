@@ -19,7 +19,7 @@ from fdi.bench.tep_tables import (
     detection_rows,
     detection_table,
 )
-from fdi.data.presets import Split
+from fdi.data.dataset import Split
 from fdi.datasets import tep
 from fdi.datasets.tep import (
     CHANNELS,

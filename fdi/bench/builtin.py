@@ -1,8 +1,8 @@
 """The model-based methods of :mod:`fdi`, registered under their suite names.
 
-Each name is a :class:`~fdi.diagnoser.ModelBasedDiagnoser` with one choice of
+Each name is a :class:`~fdi.diagnosis.ModelBasedDiagnoser` with one choice of
 residual generator for the current/speed residual pair and of window
-statistic (the module docstring of :mod:`fdi.diagnoser` gives both):
+statistic (the module docstring of :mod:`fdi.diagnosis` gives both):
 
 ============================  =======================================================
 ``uio-mean``                  unknown-input observer (load decoupled), mean statistic
@@ -18,7 +18,10 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["register_builtin"]
+from fdi.diagnosis.rules import RuleBasedDiagnoser
+from fdi.diagnosis.window import ModelBasedDiagnoser
+
+__all__ = ["builtin_methods"]
 
 _VARIANTS = {
     "uio-mean": ("uio", "mean", "UIO + mean", "Unknown-input observer, window mean test"),
@@ -46,7 +49,6 @@ _VARIANTS = {
 
 def _diagnoser_factory(residual: str, decision: str) -> Any:
     def factory(**params: Any) -> Any:
-        from fdi.diagnoser import ModelBasedDiagnoser
 
         kw: dict[str, Any] = {"residual": residual, "decision": decision}
         kw.update(params)
@@ -58,32 +60,31 @@ def _diagnoser_factory(residual: str, decision: str) -> Any:
 
 
 def _rule_factory(**params: Any) -> Any:
-    from fdi.rules import RuleBasedDiagnoser
 
     return RuleBasedDiagnoser(**params)
 
 
-def register_builtin() -> None:
-    """Register the model-based methods (called once by the registry, before any entry point).
+def builtin_methods() -> list[tuple[str, Any, str, str, str]]:
+    """List the built-in model-based methods, in registration order.
 
-    The specs are stored directly, without the loading step of
-    :func:`fdi.bench.registry.register` (the registry is loading when it
-    calls this).
+    Returns
+    -------
+    list of tuple
+        ``(name, factory, family, description, label)`` per method: the
+        fields of :class:`fdi.bench.registry.MethodSpec`, which the registry
+        stores before any entry point loads.
     """
-    from fdi.bench.registry import MethodSpec, _add
-
-    for name, (res, dec, label, desc) in _VARIANTS.items():
-        _add(
-            MethodSpec(name, _diagnoser_factory(res, dec), "model-based", desc, label),
-            overwrite=True,
-        )
-    _add(
-        MethodSpec(
+    specs: list[tuple[str, Any, str, str, str]] = [
+        (name, _diagnoser_factory(res, dec), "model-based", desc, label)
+        for name, (res, dec, label, desc) in _VARIANTS.items()
+    ]
+    specs.append(
+        (
             "rule-threshold",
             _rule_factory,
             "rule",
             "Threshold on the residual norm, class of the dominant residual",
             "Rule-based",
-        ),
-        overwrite=True,
+        )
     )
+    return specs

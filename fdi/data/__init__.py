@@ -1,31 +1,22 @@
-"""Records, windows and labelled data sets split by record.
+"""The data container: records, windows and labelled data sets split by record.
 
 * :class:`Record` and its safe ``.npz`` format (:func:`save_record`, :func:`load_record`);
 * :func:`window_record`: windows with a documented straddling rule;
-* :func:`make_dataset`: the ``paper``, ``paper-small``, ``limit`` and ``extended``
-  presets, split by record, every window with its detectability index
-  (:mod:`fdi.detectability`, :mod:`fdi.data.motor_nuisance`).
+* :class:`Dataset`, :class:`Split`, :class:`Scenario`: train/val/test windows
+  cut from whole records, each window with its detectability index, and the
+  paired fault-free twin of every record where the generator has one.
+
+The generators of data sets (the DC-motor presets, the Tennessee Eastman
+process) live in :mod:`fdi.datasets`.
 """
 
 from __future__ import annotations
 
-from fdi.data.presets import (
-    FAULT_RANGES,
-    PAPER_RANGES,
-    PRESETS,
-    Dataset,
-    Scenario,
-    Split,
-    healthy_twin,
-    make_dataset,
-)
+from fdi.data.dataset import Dataset, Scenario, Split, stack_split
 from fdi.data.record import Record, atomic_write, load_record, save_record
 from fdi.data.windows import STRADDLE_RULES, Windows, window_channels, window_record
 
 __all__ = [
-    "FAULT_RANGES",
-    "PAPER_RANGES",
-    "PRESETS",
     "STRADDLE_RULES",
     "Dataset",
     "Record",
@@ -33,10 +24,9 @@ __all__ = [
     "Split",
     "Windows",
     "atomic_write",
-    "healthy_twin",
     "load_record",
-    "make_dataset",
     "save_record",
+    "stack_split",
     "window_channels",
     "window_record",
 ]

@@ -1,3 +1,4 @@
+# Over 700 lines: one data set; its simulation, cache, labels and loader share the run spec.
 r"""The Tennessee Eastman process (TEP) benchmark, simulated by ``tep-studio``.
 
 The TEP (Downs & Vogel 1993) is the field's standard plant-wide fault
@@ -130,7 +131,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fdi._validation import check_choice, check_nonnegative, check_positive
-from fdi.data.presets import Dataset, Scenario, Split, _stack
+from fdi.data.dataset import Dataset, Scenario, Split, stack_split
 from fdi.data.record import Record, load_record, save_record
 from fdi.data.windows import window_record
 from fdi.datasets.spec import DatasetSpec
@@ -807,7 +808,7 @@ def load_tep(
         ws.append(win)
         gs.append(index)
     splits: dict[str, Split] = {
-        name: _stack(ws, gs, channels, tuple(rs), spec.window, n_classes)
+        name: stack_split(ws, gs, channels, tuple(rs), spec.window, n_classes)
         for name, (ws, gs, rs) in per_split.items()
     }
     return Dataset(

@@ -1,3 +1,4 @@
+# Over 700 lines: one data-set family; scenario draws, simulation and windows share the presets.
 """Labelled data-set presets, split **by record** (scenario and seed), never by window.
 
 ``paper``
@@ -31,7 +32,7 @@ Fault sizes are drawn log-uniformly (random sign where a sign makes sense).
 
 Every window carries its detectability index (:attr:`Split.detectability`,
 :mod:`fdi.detectability`), computed from the record's paired fault-free run
-with the nuisances of :mod:`fdi.data.motor_nuisance` projected out; the
+with the nuisances of :mod:`fdi.datasets.motor_nuisance` projected out; the
 index is for scoring and is never given to a method.
 
 ``condition="shifted"`` generates the *test* records with a motor whose R,
@@ -45,35 +46,36 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
-import platform
-import shutil
-import tempfile
 import zlib
-from collections.abc import Sequence
-from dataclasses import dataclass, field
-from pathlib import Path
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from fdi import __version__
 from fdi._validation import check_choice, check_finite_number
-from fdi.data.record import Record, atomic_write
+from fdi.control import speed_controller
+from fdi.data.dataset import Dataset, Scenario, stack_split
+from fdi.data.record import Record
 from fdi.data.windows import window_record
-from fdi.exceptions import ParameterError, ShapeError
-from fdi.faults import CLASS_NAMES, Fault
+from fdi.datasets.motor_nuisance import motor_detectability, motor_paired_run
+from fdi.datasets.spec import DatasetSpec
+from fdi.exceptions import ParameterError
+from fdi.faults import CLASS_NAMES, MAGNITUDE_RANGES, Fault
+from fdi.plants.dc_motor import DCMotor, DCMotorParams
+from fdi.profiles import random_ramps, random_steps, sine
+from fdi.simulate import simulate
 
 __all__ = [
     "FAULT_RANGES",
     "PAPER_RANGES",
     "PRESETS",
-    "Dataset",
-    "Scenario",
-    "Split",
+    "SEVERITY_MULTIPLES",
     "example_records",
+    "healthy_twin",
     "make_dataset",
+    "motor_datasets",
 ]
 
 #: Log-uniform magnitude ranges ``(low, high, signed)`` per (kind, target, mode)
@@ -250,201 +252,6 @@ _CHANNELS = ("current", "voltage", "speed", "temperature", "vibration")
 _SPLITS = ("train", "val", "test")
 
 
-@dataclass(frozen=True)
-class Scenario:
-    """Everything that defines one record of a data set (JSON-serialisable via ``to_dict``)."""
-
-    index: int
-    record_class: int
-    split: str
-    seed: int
-    loop: str
-    faults: tuple[Fault, ...]
-    initial_temperature: float
-    shifted: bool = False
-    param_scale: dict[str, float] = field(default_factory=dict)
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-serialisable form (faults as dicts)."""
-        d = dataclasses.asdict(self)
-        d["faults"] = [f.to_dict() for f in self.faults]
-        return d
-
-
-@dataclass(frozen=True)
-class Split:
-    """Windows of one split.
-
-    Attributes
-    ----------
-    X : ndarray of shape (n_windows, window_len, n_channels)
-        Measured channels then known inputs (``channels``).
-    y : ndarray of shape (n_windows,)
-        Integer class (0 healthy).
-    Y : ndarray of shape (n_windows, n_classes)
-        Boolean multi-label targets.
-    groups : ndarray of shape (n_windows,)
-        Index of the record each window was cut from (for grouped CV).
-    start : ndarray of shape (n_windows,)
-        First sample of each window in its record.
-    closed_loop : ndarray of shape (n_windows,)
-        Whether the record ran under the speed controller.
-    channels : tuple of str
-    records : tuple of Record
-        The full records of this split (model-based methods run on these).
-    detectability : ndarray of shape (n_windows,)
-        Each window's detectability index in multiples of the limit
-        :data:`fdi.detectability.D2_LIMIT` (1 = the ideal known-signature
-        detector finds it half the time at 1e-3 false alarms per window;
-        :mod:`fdi.data.motor_nuisance` for the DC motor's nuisances); 0 for
-        healthy windows, ``inf`` where a noiseless channel or a dropout
-        reveals the fault, NaN where unknown.  Scoring only: never an input
-        of a method.
-    paired : tuple of Record or None
-        The paired fault-free run of each record (None for a healthy record).
-    """
-
-    X: NDArray[np.float64]
-    y: NDArray[np.int64]
-    Y: NDArray[np.bool_]
-    groups: NDArray[np.int64]
-    start: NDArray[np.int64]
-    closed_loop: NDArray[np.bool_]
-    channels: tuple[str, ...]
-    records: tuple[Record, ...] = ()
-    detectability: NDArray[np.float64] | None = None
-    paired: tuple[Record | None, ...] = ()
-
-    def __post_init__(self) -> None:
-        if self.detectability is None:
-            object.__setattr__(self, "detectability", np.full(self.y.size, np.nan))
-        elif np.shape(self.detectability) != self.y.shape:
-            raise ShapeError(
-                f"detectability must have shape {self.y.shape}; "
-                f"found {np.shape(self.detectability)}"
-            )
-
-    @property
-    def class_counts(self) -> dict[str, int]:
-        """Number of windows per class name."""
-        return {CLASS_NAMES[c]: int(np.sum(self.y == c)) for c in np.unique(self.y)}
-
-
-@dataclass(frozen=True)
-class Dataset:
-    """A preset's records and their train/val/test splits."""
-
-    preset: str
-    seed: int
-    condition: str
-    snr_db: float | None
-    fs: float
-    window_len: int
-    class_names: tuple[str, ...]
-    scenarios: tuple[Scenario, ...]
-    train: Split
-    val: Split
-    test: Split
-
-    @property
-    def channels(self) -> tuple[str, ...]:
-        """Window channel names."""
-        return self.train.channels
-
-    def manifest(self) -> dict[str, Any]:
-        """Facts about the data set: preset, seed, sizes, class counts, versions."""
-        import control
-        import scipy
-        import sklearn
-
-        splits = {"train": self.train, "val": self.val, "test": self.test}
-        return {
-            "preset": self.preset,
-            "seed": self.seed,
-            "condition": self.condition,
-            "snr_db": self.snr_db,
-            "fs": self.fs,
-            "window_len": self.window_len,
-            "channels": list(self.channels),
-            "class_names": list(self.class_names),
-            "split_rule": "by record, stratified by record class",
-            "sizes": {k: int(s.y.size) for k, s in splits.items()},
-            "records": {k: len(s.records) for k, s in splits.items()},
-            "class_counts": {k: s.class_counts for k, s in splits.items()},
-            "scenarios": [s.to_dict() for s in self.scenarios],
-            "versions": {
-                "fdi-lab": __version__,
-                "numpy": np.__version__,
-                "scipy": scipy.__version__,
-                "control": control.__version__,
-                "scikit-learn": sklearn.__version__,
-                "python": platform.python_version(),
-            },
-        }
-
-    def save(self, out: str | os.PathLike[str], *, records: bool = False) -> Path:
-        """Write ``train.npz``, ``val.npz``, ``test.npz`` and ``manifest.json`` to ``out``.
-
-        All files are first written to a staging directory inside ``out`` and
-        then renamed into place, the manifest last, so a failure or Ctrl-C
-        leaves no partial file and no partial set of new files.  With
-        ``records=True`` the full records go to ``out/records/<split>_<index>.npz``
-        as well.
-        """
-        from fdi.data.record import save_record
-
-        root = Path(out)
-        try:
-            root.mkdir(parents=True, exist_ok=True)
-            staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=root))
-        except OSError as exc:
-            raise ParameterError(f"Cannot create output directory {str(root)!r}: {exc}") from exc
-        header = json.dumps(
-            {"channels": list(self.channels), "class_names": list(self.class_names)}
-        )
-        try:
-            names: list[str] = []
-            for name in _SPLITS:
-                split: Split = getattr(self, name)
-                arrays: dict[str, Any] = {
-                    "X": split.X,
-                    "y": split.y,
-                    "Y": split.Y,
-                    "groups": split.groups,
-                    "start": split.start,
-                    "closed_loop": split.closed_loop,
-                    "detectability": split.detectability,
-                }
-
-                def write(tmp: Path, arrays: dict[str, Any] = arrays) -> None:
-                    with open(tmp, "wb") as fh:
-                        np.savez_compressed(fh, header=np.array(header), **arrays)
-
-                atomic_write(staging / f"{name}.npz", write)
-                names.append(f"{name}.npz")
-                if records:
-                    (staging / "records").mkdir(exist_ok=True)
-                    scens = [s for s in self.scenarios if s.split == name]
-                    for scen, rec in zip(scens, split.records, strict=True):
-                        rel = f"records/{name}_{scen.index:04d}.npz"
-                        save_record(rec, staging / rel)
-                        names.insert(0, rel)
-            text = json.dumps(self.manifest(), indent=2)
-            atomic_write(staging / "manifest.json", lambda tmp: _write_text(tmp, text))
-            names.append("manifest.json")
-            if records:
-                (root / "records").mkdir(exist_ok=True)
-            for rel in names:
-                os.replace(staging / rel, root / rel)
-        finally:
-            shutil.rmtree(staging, ignore_errors=True)
-        return root
-
-
-def _write_text(path: Path, text: str) -> None:
-    path.write_text(text)
-
-
 def _loguniform(rng: np.random.Generator, low: float, high: float) -> float:
     return float(math.exp(rng.uniform(math.log(low), math.log(high))))
 
@@ -539,7 +346,6 @@ def _scenarios(spec: _PresetSpec, preset: str, seed: int, condition: str) -> lis
 
 
 def _motor(scen: Scenario) -> Any:
-    from fdi.plants.dc_motor import DCMotor, DCMotorParams
 
     params = DCMotorParams()
     if scen.param_scale:
@@ -557,8 +363,6 @@ def _motor(scen: Scenario) -> Any:
 
 
 def _simulate_scenario(spec: _PresetSpec, scen: Scenario, snr_db: float | None) -> Record:
-    from fdi.profiles import random_ramps, random_steps, sine
-    from fdi.simulate import simulate
 
     motor = _motor(scen)
     params = motor.params
@@ -577,7 +381,7 @@ def _simulate_scenario(spec: _PresetSpec, scen: Scenario, snr_db: float | None) 
         load = random_steps(t, rng, low=0.0, high=t_max, hold=(0.3, 1.0))
     kwargs: dict[str, Any] = {}
     if scen.loop == "closed":
-        kwargs["controller"] = motor.speed_controller(spec.fs)
+        kwargs["controller"] = speed_controller(motor, spec.fs)
         kwargs["setpoint"] = random_steps(
             t,
             rng,
@@ -661,44 +465,6 @@ def healthy_twin(dataset: Dataset, record_index: int) -> Record:
     return _simulate_scenario(PRESETS[dataset.preset], scen, dataset.snr_db)
 
 
-def _stack(
-    windows: Sequence[Any],
-    groups: Sequence[int],
-    channels: tuple[str, ...],
-    records: tuple[Record, ...],
-    window_len: int,
-    n_classes: int,
-    detect: Sequence[NDArray[np.float64]] = (),
-    paired: tuple[Record | None, ...] = (),
-) -> Split:
-    if not windows:
-        c = len(channels)
-        return Split(
-            np.empty((0, window_len, c)),
-            np.empty(0, np.int64),
-            np.empty((0, n_classes), bool),
-            np.empty(0, np.int64),
-            np.empty(0, np.int64),
-            np.empty(0, bool),
-            channels,
-            records,
-        )
-    return Split(
-        X=np.concatenate([w.X for w in windows]),
-        y=np.concatenate([w.y for w in windows]),
-        Y=np.concatenate([w.Y[:, :n_classes] for w in windows]),
-        groups=np.concatenate(
-            [np.full(w.y.size, g, np.int64) for w, g in zip(windows, groups, strict=True)]
-        ),
-        start=np.concatenate([w.start for w in windows]),
-        closed_loop=np.concatenate([np.full(w.y.size, w.closed_loop) for w in windows]),
-        channels=channels,
-        records=records,
-        detectability=np.concatenate(detect) if detect else None,
-        paired=paired,
-    )
-
-
 def _post_onset_median(det: NDArray[np.float64], start: NDArray[np.int64], k0: int) -> float:
     after = det[start >= k0]
     return float(np.median(after)) if after.size else math.nan
@@ -707,7 +473,6 @@ def _post_onset_median(det: NDArray[np.float64], start: NDArray[np.int64], k0: i
 def _windows_and_index(
     spec: _PresetSpec, scen: Scenario, snr: float | None, straddle: str
 ) -> tuple[Record, Any, NDArray[np.float64], Record | None]:
-    from fdi.data.motor_nuisance import motor_detectability, motor_paired_run
 
     window_len = round(spec.window * spec.fs)
     stride = round(spec.stride * spec.fs)
@@ -734,8 +499,6 @@ def _windows_and_index(
 
 def _scaled(scen: Scenario, factor: float) -> Scenario:
     """Return the scenario with its fault magnitudes times ``factor``, kept admissible."""
-    from fdi.faults import MAGNITUDE_RANGES
-
     faults = []
     for f in scen.faults:
         if f.magnitude is None:
@@ -801,7 +564,6 @@ def _severity_scenario(
 
 
 def _at_bound(scen: Scenario) -> bool:
-    from fdi.faults import MAGNITUDE_RANGES
 
     for f in scen.faults:
         if f.magnitude is None:
@@ -825,7 +587,7 @@ def make_dataset(
     """Simulate a preset's records and split them by record into train/val/test.
 
     Every window gets its detectability index (:attr:`Split.detectability`)
-    from the record's paired fault-free run (:mod:`fdi.data.motor_nuisance`).
+    from the record's paired fault-free run (:mod:`fdi.datasets.motor_nuisance`).
 
     Parameters
     ----------
@@ -904,7 +666,7 @@ def make_dataset(
         ds.append(det)
         ps.append(twin)
     splits = {
-        name: _stack(ws, gs, channels, tuple(rs), window_len, n_classes, ds, tuple(ps))
+        name: stack_split(ws, gs, channels, tuple(rs), window_len, n_classes, ds, tuple(ps))
         for name, (ws, gs, rs, ds, ps) in per_split.items()
     }
     return Dataset(
@@ -918,3 +680,75 @@ def make_dataset(
         scenarios=tuple(scenarios),
         **splits,
     )
+
+
+#: Multiples of the detection limit of the severity sweep's data sets ``severity-<m>``.
+SEVERITY_MULTIPLES: tuple[float, ...] = (0.3, 1.0, 3.0, 10.0, 30.0, 100.0)
+
+
+def _preset_train_records(preset: str) -> int:
+    """Count the records a preset gives for training (train plus val, per class).
+
+    The same arithmetic as the split of :func:`make_dataset` (by record, per
+    class, ``round(train * n)`` and ``max(1, round(val * n))``), without
+    simulating anything.
+    """
+    spec = PRESETS[preset]
+    total = 0
+    for count in spec.records_per_class.values():
+        total += round(spec.split[0] * count) + max(1, round(spec.split[1] * count))
+    return int(total)
+
+
+def _preset_loader(preset: str) -> Callable[..., Dataset]:
+    def load(*, seed: int, snr_db: Any, condition: str) -> Dataset:
+        return make_dataset(preset, seed=seed, snr_db=snr_db, condition=condition)
+
+    load.__name__ = f"load_{preset}"
+    return load
+
+
+def _severity_loader(multiple: float) -> Callable[..., Dataset]:
+    def load(*, seed: int, snr_db: Any, condition: str) -> Dataset:
+        return make_dataset(
+            "limit", seed=seed, snr_db=snr_db, condition=condition, severity=multiple
+        )
+
+    load.__name__ = f"load_severity_{multiple:g}"
+    return load
+
+
+def motor_datasets() -> tuple[DatasetSpec, ...]:
+    """Return the DC-motor data sets a suite can name: every preset and the severity sweep.
+
+    Returns
+    -------
+    tuple of DatasetSpec
+        One spec per :data:`PRESETS` entry (conditions ``nominal`` and
+        ``shifted``) and one ``severity-<m>`` per :data:`SEVERITY_MULTIPLES`
+        (the ``limit`` preset's faults rescaled to ``m`` times the detection
+        limit; its ``train_records`` is an upper bound, since records that
+        cannot reach the multiple are left out).
+    """
+    specs = [
+        DatasetSpec(
+            preset,
+            _preset_loader(preset),
+            ("nominal", "shifted"),
+            f"DC motor, fdi.datasets.make_dataset({preset!r})",
+            _preset_train_records(preset),
+        )
+        for preset in PRESETS
+    ]
+    limit_records = _preset_train_records("limit")
+    specs += [
+        DatasetSpec(
+            f"severity-{multiple:g}",
+            _severity_loader(multiple),
+            ("nominal",),
+            f"DC motor, the limit preset's faults rescaled to {multiple:g}x the detection limit",
+            limit_records,
+        )
+        for multiple in SEVERITY_MULTIPLES
+    ]
+    return tuple(specs)

@@ -53,6 +53,7 @@ from numpy.typing import NDArray
 
 from fdi.data.record import Record
 from fdi.detectability import Nuisance, window_detectability
+from fdi.simulate import simulate
 
 __all__ = ["motor_detectability", "motor_nuisances", "motor_paired_run"]
 
@@ -79,8 +80,6 @@ def motor_paired_run(motor: Any, record: Record, *, duration: float, fs: float) 
     duration, fs : float
         The record's length in seconds and sampling rate.
     """
-    from fdi.simulate import simulate
-
     return simulate(
         motor,
         duration=duration,
