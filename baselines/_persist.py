@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from fdi import __version__
 from fdi.data.record import atomic_write
 from fdi.exceptions import ParameterError
 
@@ -53,8 +54,6 @@ def _digest(arrays: dict[str, NDArray[Any]], kind: str, meta: Any) -> str:
 
 def _versions() -> dict[str, str]:
     import sklearn
-
-    from fdi import __version__
 
     out = {"fdi-lab": __version__, "numpy": np.__version__, "scikit-learn": sklearn.__version__}
     try:

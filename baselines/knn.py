@@ -19,7 +19,7 @@ from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
-from baselines.features import DC_MOTOR_CHANNELS
+from baselines.channels import DC_MOTOR_CHANNELS
 from baselines.svm import _StaticClassifier
 
 __all__ = ["KNNClassifier"]

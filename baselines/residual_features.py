@@ -60,15 +60,17 @@ from numpy.typing import NDArray
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_is_fitted
 
-from baselines.features import (
+from baselines.channels import (
     DC_MOTOR_CHANNELS,
     RESIDUAL_GENERATORS,
     _check_channel_names,
     _check_windows,
-    fill_missing,
     resolve_motor,
 )
+from fdi.data.windows import fill_missing
 from fdi.exceptions import ParameterError, ShapeError
+from fdi.plants.dc_motor import DCMotor
+from fdi.residuals import LuenbergerObserver, UnknownInputObserver
 
 __all__ = ["RESIDUAL_STATS", "ResidualFeatures"]
 
@@ -156,9 +158,6 @@ class ResidualFeatures(TransformerMixin, BaseEstimator):
             For an unknown generator, an invalid ``fs``, ``bandwidth_hz``,
             ``skip`` or ``motor``, or ``channel_names`` that do not match the windows.
         """
-        from fdi.plants.dc_motor import DCMotor
-        from fdi.residuals import LuenbergerObserver, UnknownInputObserver
-
         X = _check_windows(X)
         if self.generator not in RESIDUAL_GENERATORS:
             raise ParameterError(
@@ -197,9 +196,9 @@ class ResidualFeatures(TransformerMixin, BaseEstimator):
         # column by column and check it on one more point.
         nu, ny = len(model.inputs), len(model.outputs)
         basis = np.eye(nu + ny)
-        S = np.column_stack([gen._initial_state(b[:nu], b[nu:]) for b in basis])
+        S = np.column_stack([gen.initial_state(b[:nu], b[nu:]) for b in basis])
         probe = np.linspace(0.5, 1.5, nu + ny)
-        ref = gen._initial_state(probe[:nu], probe[nu:])
+        ref = gen.initial_state(probe[:nu], probe[nu:])
         if not np.allclose(S @ probe, ref, rtol=1e-9, atol=1e-12 * max(1.0, np.abs(ref).max())):
             raise ParameterError(  # pragma: no cover - both generators start linearly
                 f"the initial state of {type(gen).__name__} is not linear in the first sample"

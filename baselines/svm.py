@@ -52,15 +52,14 @@ from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from baselines._persist import read_bundle, write_bundle
-from baselines.features import (
+from baselines.channels import (
     DC_MOTOR_CHANNELS,
-    SampleVector,
-    WindowFeatures,
     _check_windows,
     _motor_json,
     check_model_features,
     resolve_motor,
 )
+from baselines.features import SampleVector, WindowFeatures
 from fdi.exceptions import ParameterError, ShapeError
 
 __all__ = ["SVMClassifier"]

@@ -213,7 +213,7 @@ def bench_throughput(est: LSTMFNN, X: np.ndarray, onnx_path: str, quick: bool) -
 def bench_train() -> None:
     from sklearn.metrics import accuracy_score, precision_recall_fscore_support
 
-    from fdi.data import make_dataset
+    from fdi.datasets import make_dataset
 
     ds = make_dataset("paper", seed=0)
     print("4. training on the paper preset (defaults, 2 threads, early stopping by record)")

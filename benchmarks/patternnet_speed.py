@@ -28,7 +28,8 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.neural_network import MLPClassifier
 from threadpoolctl import threadpool_limits
 
-from baselines.patternnet import PatternNet, _Net
+from baselines.patternnet import PatternNet
+from baselines.patternnet_network import _Net
 
 
 def _data(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:

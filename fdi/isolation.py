@@ -1,3 +1,4 @@
+# Over 700 lines: SignatureMatrix (design, analysis) and the isolation rules that read it.
 r"""Fault signature matrices and structured-residual isolation.
 
 A **fault signature matrix** :math:`S` has one row per residual and one column
@@ -44,8 +45,11 @@ import control
 import numpy as np
 from numpy.typing import NDArray
 
+from fdi._validation import check_choice, check_in_range, check_nonnegative, check_positive
 from fdi.exceptions import ParameterError, ShapeError
 from fdi.faults import CLASS_NAMES, FAULT_CLASSES
+from fdi.residuals.base import LinearForm, LinearResidualGenerator
+from fdi.structural import StructuralModel
 
 __all__ = [
     "NO_ALARM",
@@ -331,8 +335,6 @@ class SignatureMatrix:
         classes : mapping, optional
             Fault classes (see the class docstring).
         """
-        from fdi.structural import StructuralModel
-
         if not isinstance(model, StructuralModel):
             raise TypeError(f"model must be a StructuralModel; found {type(model).__name__}")
         if not model.faults:
@@ -423,9 +425,6 @@ class SignatureMatrix:
             With ``gains`` the signed DC gains or the H-infinity norms.
         """
         from sklearn.utils.validation import check_is_fitted
-
-        from fdi._validation import check_choice, check_positive
-        from fdi.residuals.base import LinearForm, LinearResidualGenerator
 
         check_choice("method", method, _METHODS)
         rtol = check_positive("rtol", rtol)
@@ -588,8 +587,6 @@ class SignatureMatrix:
         SignatureMatrix
             With ``gains`` the statistics :math:`s_{ij}` (signed for ``"final"``).
         """
-        from fdi._validation import check_choice, check_in_range, check_nonnegative, check_positive
-
         threshold = check_nonnegative("threshold", threshold)
         rtol = check_positive("rtol", rtol)
         check_choice("statistic", statistic, _STATISTICS)
@@ -868,7 +865,6 @@ class Isolator:
         self.max_distance = max_distance
 
     def _check(self) -> None:
-        from fdi._validation import check_choice
 
         if not isinstance(self.signature, SignatureMatrix):
             raise TypeError(

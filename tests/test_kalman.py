@@ -15,11 +15,8 @@ from fdi.faults import Fault
 from fdi.plants.dc_motor import DCMotor
 from fdi.plants.three_tank import ThreeTank
 from fdi.residuals.base import record_signals
-from fdi.residuals.kalman import (
-    ExtendedKalmanResidual,
-    KalmanResidual,
-    estimate_noise_variance,
-)
+from fdi.residuals.ekf import ExtendedKalmanResidual
+from fdi.residuals.kalman import KalmanResidual, estimate_noise_variance
 from fdi.simulate import simulate
 
 FS = 2000.0

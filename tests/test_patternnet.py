@@ -8,8 +8,10 @@ from sklearn.base import clone
 from sklearn.exceptions import NotFittedError
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
-import baselines.patternnet as pn_mod
-from baselines.patternnet import PatternNet, _lm_step, _Net
+import baselines.patternnet_network as pn_net
+import baselines.patternnet_training as pn_train
+from baselines.patternnet import PatternNet
+from baselines.patternnet_network import _lm_step, _Net
 from fdi.exceptions import ParameterError, ShapeError
 
 
@@ -227,7 +229,9 @@ def test_trainlm_numpy_fallback_same_history(monkeypatch, seed):
     X, y = _blobs(seed=seed)
     fast = PatternNet(epochs=30, random_state=seed).fit(X, y)
     assert not calls  # the structured J^T J never forms J
-    monkeypatch.setattr(pn_mod, "_gn_rows", None)  # as without numba: explicit J path
+    # as without numba: the explicit-J path
+    monkeypatch.setattr(pn_net, "_gn_rows", None)
+    monkeypatch.setattr(pn_train, "_gn_rows", None)
     slow = PatternNet(epochs=30, random_state=seed).fit(X, y)
     assert len(calls) == slow.n_epochs_
     assert slow.n_epochs_ == fast.n_epochs_ and slow.stop_reason_ == fast.stop_reason_

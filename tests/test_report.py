@@ -87,7 +87,7 @@ def test_reconfiguration_figure_without_names_in_its_file(
 
 
 def test_report_caption_names_the_diagnoser_of_the_figure(tmp_path: Path) -> None:
-    from fdi.bench.reproduce import _series_diagnoser
+    from fdi.bench.report import _series_diagnoser
 
     assert _series_diagnoser(tmp_path) == "not recorded"
     (tmp_path / "reconfiguration.json").write_text(

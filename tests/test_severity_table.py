@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from fdi.bench.jobs import _interval_metrics, encode_index
-from fdi.bench.reproduce import _report, write_tables
+from fdi.bench.report import _report, write_tables
 from fdi.bench.results import COLUMNS, read_tidy, read_windows
 from fdi.bench.tables import (
     REFERENCE_LABEL,

@@ -1,3 +1,4 @@
+# Over 700 lines: one job's steps (data, fit, scores, metrics) share its windows and index.
 """One job of a suite: train/calibrate a method on a training split, score it on the test split.
 
 A :class:`Job` is the full configuration of one cell of a suite's grid
@@ -71,7 +72,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from fdi.exceptions import JobError, ParameterError
+from fdi import __version__
+from fdi.bench.registry import get_dataset
+from fdi.data import window_record
+from fdi.exceptions import JobError, ParameterError, ShapeError
+from fdi.metrics import (
+    bootstrap_interval,
+    classification_summary,
+    detection_probability,
+    window_error_rates,
+)
+from fdi.reference import reference_detector
 
 __all__ = [
     "BOOTSTRAP_RESAMPLES",
@@ -142,8 +153,6 @@ class Job:
     @property
     def key(self) -> str:
         """SHA-256 (hex, 24 characters) of the configuration and the package version."""
-        from fdi import __version__
-
         blob = json.dumps(
             {"config": self.config(), "fdi": __version__}, sort_keys=True, default=str
         )
@@ -161,8 +170,6 @@ def load_job_dataset(preset: str, seed: int, snr_db: float | str | None, conditi
 
     ``preset`` names a registered data set (:func:`fdi.bench.registry.get_dataset`).
     """
-    from fdi.bench.registry import get_dataset
-
     return get_dataset(preset).loader(seed=seed, snr_db=snr_db, condition=condition)
 
 
@@ -171,8 +178,6 @@ def _reference_delays(
     preset: str, seed: int, snr_db: float | str | None, condition: str
 ) -> dict[int, float]:
     """Reference-detector delay of every faulty test record, on the split's paired runs."""
-    from fdi.reference import reference_detector
-
     ds = load_job_dataset(preset, seed, snr_db, condition)
     out: dict[int, float] = {}
     paired = getattr(ds.test, "paired", ())
@@ -333,9 +338,6 @@ def window_values(
     ShapeError
         If the arrays differ in length.
     """
-    from fdi.exceptions import ShapeError
-    from fdi.metrics import detection_probability
-
     yt = np.asarray(y).astype(np.int64)
     yp = np.asarray(pred)
     d = np.asarray(index, dtype=float)
@@ -489,8 +491,6 @@ def _flops(est: Any) -> dict[str, float]:
 
 def _sliding(ds: Any, est: Any, records: list[Any]) -> list[dict[str, Any]]:
     """Predict a window sliding by 10 ms over each record (delay and Figure 12)."""
-    from fdi.data import window_record
-
     hop = max(1, round(_DELAY_HOP_S * ds.fs))
     out = []
     for rec in records:
@@ -523,8 +523,6 @@ def _interval_metrics(
     seed: int,
 ) -> dict[str, float]:
     """Bootstrap intervals, the detectability-dependent scores and the reference's scores."""
-    from fdi.metrics import bootstrap_interval
-
     out: dict[str, float] = {}
     for name in INTERVAL_METRICS:
         got = window_values(name, y, pred, index)
@@ -615,8 +613,6 @@ def run_job(job: Job, factory: Any) -> dict[str, Any]:
     """
     from sklearn.base import clone
 
-    from fdi.metrics import classification_summary
-
     t_job = time.perf_counter()
     ds = load_job_dataset(job.preset, job.seed, job.snr_db, job.condition)
     X = np.concatenate([ds.train.X, ds.val.X])
@@ -652,16 +648,12 @@ def run_job(job: Job, factory: Any) -> dict[str, Any]:
         full[:, est_classes.astype(int)] = scores
         scores = full
     summary = classification_summary(yt, pred, labels=classes.tolist())
-    healthy = yt == 0
     metrics: dict[str, float] = {
         "accuracy": summary["accuracy"],
         "precision_macro": summary["precision_macro"],
         "recall_macro": summary["recall_macro"],
         "f1_macro": summary["f1_macro"],
-        "false_alarm_rate": float(np.mean(pred[healthy] != 0)) if healthy.any() else math.nan,
-        "missed_detection_rate": float(np.mean(pred[~healthy] == 0))
-        if (~healthy).any()
-        else math.nan,
+        **window_error_rates(pred, yt),
         "train_time_s": train_time,
         "predict_time_s": predict_time,
         "train_windows": float(len(y)),

@@ -5,16 +5,16 @@ r"""Data-driven classical detectors (multivariate statistical process monitoring
   as :class:`~fdi.decision.Detector`\ s and as window classifiers for the
   harness (registry names ``pca-t2``, ``pca-spe``, ``dpca-t2``, ``dpca-spe``);
   ``ewma`` filters the rows first (MEWMA on PCA, Lowry et al. 1992) and
-  ``calibrate`` sets the threshold on separate healthy data.
+  ``calibrate`` sets the threshold on separate healthy data;
+* :mod:`fdi.datadriven.pca_math` - the PCA model, lagged and EWMA-filtered
+  rows, the control limits and parallel analysis.
 """
 
 from __future__ import annotations
 
-from fdi.datadriven.pca import (
-    PCASPE,
-    PCAT2,
+from fdi.datadriven.pca import PCASPE, PCAT2, PCAWindowDetector
+from fdi.datadriven.pca_math import (
     PCAModel,
-    PCAWindowDetector,
     ewma_filter,
     fit_pca,
     lagged,

@@ -39,9 +39,10 @@ white, :math:`e_k \sim N(0, S_k)`, so the normalised innovation squared
 :math:`e_k^T S_k^{-1} e_k` is chi-square distributed with ``n_outputs``
 degrees of freedom (NIS test).
 
-:class:`KalmanResidual` is the linear filter (steady-state or time-varying),
-:class:`ExtendedKalmanResidual` the extended filter of the nonlinear
-three-tank system.
+:class:`KalmanResidual` is the linear filter (steady-state or time-varying);
+the extended filter of the nonlinear three-tank system,
+:class:`~fdi.residuals.ekf.ExtendedKalmanResidual`, is in
+:mod:`fdi.residuals.ekf` and shares this module's covariance rules.
 
 References
 ----------
@@ -56,7 +57,7 @@ References
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -64,226 +65,31 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from fdi.exceptions import ParameterError, ShapeError
-from fdi.plants.three_tank import ThreeTank
+from fdi.residuals._lti import lti_response
 from fdi.residuals.base import (
     DiscreteModel,
     LinearForm,
     LinearResidualGenerator,
-    ResidualGenerator,
     discrete_model,
 )
+from fdi.residuals.covariance import (
+    _P0_FACTOR,
+    DEFAULT_SNR_DB,
+    _check_bool,
+    _check_fit_signals,
+    _covariance,
+    _default_Q,
+    _measurement_R,
+    _whitener,
+    estimate_noise_variance,
+)
 
-__all__ = ["DEFAULT_SNR_DB", "ExtendedKalmanResidual", "KalmanResidual", "estimate_noise_variance"]
+__all__ = ["DEFAULT_SNR_DB", "KalmanResidual", "estimate_noise_variance"]
 
-#: Signal-to-noise ratio (dB) of the default measurement noise: with neither ``R`` nor
-#: healthy ``Y`` given, each output's noise standard deviation is its rated value
-#: times ``10 ** (-DEFAULT_SNR_DB / 20)`` (3.16 % of rated at 30 dB).
-DEFAULT_SNR_DB = 30.0
-
-#: 1 / Phi^-1(3/4): the median absolute deviation of N(0, s^2) is 0.6745 s.
-_MAD_TO_STD = 1.0 / 0.6744897501960817
-#: Default process noise relative to the measurement noise referred to the states.
-_Q_SCALE = 1e-6
 #: The time-varying gain has converged when P changes by less than this (relative).
 _CONVERGED = 1e-12
-#: Default initial covariance of the time-varying filter, in units of the steady P.
-_P0_FACTOR = 10.0
-#: Relative step of the central differences of the EKF's discrete step, times h_max.
-_FD_STEP = 1e-6
 
 Array = NDArray[np.float64]
-
-
-# ---------------------------------------------------------------- helpers
-def estimate_noise_variance(Y: Any) -> Array:
-    r"""Robust per-channel variance of white measurement noise, from first differences.
-
-    For :math:`y_k = s_k + v_k` with white :math:`v_k \sim N(0, \sigma^2)` and
-    a signal :math:`s_k` that changes little from one sample to the next, the
-    differences :math:`d_k = y_{k+1} - y_k` have variance :math:`2\sigma^2`.
-    Their spread is measured by the median absolute deviation, which ignores
-    the few large differences at steps of the signal:
-
-    .. math::
-
-        \hat\sigma = \frac{\operatorname{MAD}(d)}{0.6745\,\sqrt{2}}, \qquad
-        \operatorname{MAD}(d) = \operatorname{median}|d_k - \operatorname{median}(d)|
-
-    (0.6745 is :math:`\Phi^{-1}(3/4)`, the MAD of a unit normal).  Samples
-    with NaN (lost samples) are skipped.  The estimate is biased upward where
-    the signal moves by more than the noise between samples for a sizeable
-    fraction of the record (sampling slow for the dynamics).
-
-    Parameters
-    ----------
-    Y : array_like of shape (n_samples, n_signals)
-        Healthy measurements, at least 3 samples.
-
-    Returns
-    -------
-    ndarray of shape (n_signals,)
-        :math:`\hat\sigma^2` of every channel.
-
-    Raises
-    ------
-    ShapeError
-        If ``Y`` is not 2-D or has fewer than 3 samples.
-    ParameterError
-        If a channel has fewer than 2 finite differences.
-    """
-    Y = np.asarray(Y, dtype=float)
-    if Y.ndim != 2 or Y.shape[0] < 3:
-        raise ShapeError(
-            f"Incompatible dimensions of Y; expected (n_samples >= 3, n_signals) but found "
-            f"{Y.shape}"
-        )
-    d = np.diff(Y, axis=0)
-    out = np.empty(Y.shape[1])
-    for j in range(Y.shape[1]):
-        dj = d[np.isfinite(d[:, j]), j]
-        if dj.size < 2:
-            raise ParameterError(
-                f"Y[:, {j}] has {dj.size} finite first differences; expected at least 2 to "
-                "estimate the noise variance"
-            )
-        mad = float(np.median(np.abs(dj - np.median(dj))))
-        out[j] = (mad * _MAD_TO_STD / math.sqrt(2.0)) ** 2
-    return out
-
-
-def _covariance(name: str, value: Any, n: int, *, definite: bool) -> Array:
-    """Validate a covariance: 1-D (diagonal) or 2-D ``(n, n)``, finite, symmetric, PSD/PD."""
-    M = np.asarray(value, dtype=float)
-    if M.ndim == 1 and M.shape == (n,):
-        M = np.diag(M)
-    if M.shape != (n, n):
-        raise ShapeError(
-            f"Incompatible dimensions of {name}; expected ({n}, {n}) (or ({n},) for a "
-            f"diagonal) but found {M.shape}"
-        )
-    if not np.all(np.isfinite(M)):
-        raise ParameterError(f"{name} must be finite; found NaN or inf")
-    scale = float(np.max(np.abs(M))) if M.size else 0.0
-    asym = float(np.max(np.abs(M - M.T))) if M.size else 0.0
-    if asym > 1e-10 * scale:
-        raise ParameterError(f"{name} must be symmetric; found max |{name} - {name}^T| = {asym:g}")
-    M = 0.5 * (M + M.T)
-    lam = np.linalg.eigvalsh(M)
-    low = float(lam[0])
-    if definite:
-        if low <= 0.0:
-            raise ParameterError(
-                f"{name} must be positive definite; found smallest eigenvalue {low:g}"
-            )
-    elif low < -1e-12 * max(scale, 1e-300):
-        raise ParameterError(
-            f"{name} must be positive semidefinite; found smallest eigenvalue {low:g}"
-        )
-    return np.asarray(M, dtype=float)
-
-
-def _check_bool(name: str, value: Any) -> bool:
-    if not isinstance(value, (bool, np.bool_)):
-        raise TypeError(f"{name} must be a bool; found {type(value).__name__} {value!r}")
-    return bool(value)
-
-
-def _check_rate(fs: Any) -> float:
-    if fs is None:
-        raise ParameterError("fs is required (the sampling rate in Hz); found None")
-    if isinstance(fs, bool) or not isinstance(fs, (int, float, np.integer, np.floating)):
-        raise TypeError(f"fs must be a real number; found {type(fs).__name__} {fs!r}")
-    out = float(fs)
-    if not (math.isfinite(out) and out > 0.0):
-        raise ParameterError(f"fs must be finite and > 0; found {out!r}")
-    return out
-
-
-def _default_Q(C: Array, R: Array) -> Array:
-    r"""``1e-6 * diag(C^+ R C^{+T})``, trace-scaled where a state is not reached (class Notes)."""
-    Cp = np.linalg.pinv(C)
-    M = Cp @ R @ Cp.T
-    d = np.diag(M).copy()
-    fallback = float(np.trace(M)) / M.shape[0]
-    d[d <= 1e-12 * float(np.max(d))] = fallback
-    return np.asarray(_Q_SCALE * np.diag(d), dtype=float)
-
-
-def _rated_R(name: str, plant: Any, outputs: Sequence[str]) -> Array:
-    """Default ``R``: the plant's rated output values at :data:`DEFAULT_SNR_DB` (class Notes)."""
-    rated = getattr(plant, "rated", None)
-    if not isinstance(rated, Mapping):
-        raise ParameterError(
-            f"{name} needs the measurement noise: R is None and no healthy Y was given to "
-            "fit, and the model carries no rated output values (plant.rated, as a Plant has; "
-            f"found {type(plant).__name__}); pass R= (e.g. noise_std**2 per output) or "
-            "fit(plant, U, Y)"
-        )
-    missing = [o for o in outputs if o not in rated]
-    if missing:
-        raise ParameterError(
-            f"{name} needs the measurement noise: R is None, no healthy Y was given to fit "
-            f"and the plant has no rated value for output(s) {', '.join(missing)} (rated "
-            f"channels: {', '.join(rated)}); pass R= or fit(plant, U, Y)"
-        )
-    values = np.array([float(rated[o]) for o in outputs], dtype=float)
-    bad = [o for o, v in zip(outputs, values, strict=True) if not (math.isfinite(v) and v > 0)]
-    if bad:
-        raise ParameterError(
-            f"{name}: the default R needs finite rated values > 0; found "
-            + ", ".join(f"{o}={rated[o]!r}" for o in bad)
-            + "; pass R="
-        )
-    std = values * 10.0 ** (-DEFAULT_SNR_DB / 20.0)
-    return np.asarray(np.diag(std**2), dtype=float)
-
-
-def _measurement_R(
-    name: str, R: Any, Y: Any, ny: int, plant: Any = None, outputs: Sequence[str] = ()
-) -> Array:
-    """``R`` validated, estimated from healthy ``Y``, or the rated default of ``plant``.
-
-    Order: ``R`` given; else ``Y`` given (:func:`estimate_noise_variance`); else
-    :func:`_rated_R` on ``plant`` for the model's ``outputs``.
-    """
-    if R is not None:
-        return _covariance("R", R, ny, definite=True)
-    if Y is None:
-        return _rated_R(name, plant, outputs)
-    Yv = np.asarray(Y, dtype=float)
-    if Yv.ndim != 2 or Yv.shape[1] != ny:
-        raise ShapeError(
-            f"Incompatible dimensions of Y; expected (n_samples, {ny}) but found {Yv.shape}"
-        )
-    var = estimate_noise_variance(Yv)
-    if np.any(var <= 0.0):
-        bad = [int(j) for j in np.flatnonzero(var <= 0.0)]
-        raise ParameterError(
-            f"R estimated from Y is not positive definite: the first differences of "
-            f"Y[:, {bad}] have zero spread (noise-free data?); pass R="
-        )
-    return np.asarray(np.diag(var), dtype=float)
-
-
-def _whitener(S: Array) -> Array:
-    """``L^{-1}`` for the lower Cholesky factor ``S = L L^T``."""
-    Lc = np.linalg.cholesky(S)
-    # np.linalg.inv, not scipy.linalg.solve_triangular: for these few-by-few factors
-    # its call overhead is ~25x smaller, and the factor of S is well conditioned.
-    return np.asarray(np.linalg.inv(Lc), dtype=float)
-
-
-def _check_fit_signals(est: ResidualGenerator, model: DiscreteModel, U: Any, Y: Any) -> None:
-    """Check ``U``, ``Y`` given to ``fit`` against ``model``, leaving ``est`` as it was."""
-    old: DiscreteModel | None = est.__dict__.get("model_")
-    est.model_ = model
-    try:
-        est._check_signals(U, Y)
-    finally:
-        if old is not None:
-            est.model_ = old
-        else:
-            del est.model_
 
 
 def _converged(P: Array, P_new: Array) -> bool:
@@ -603,7 +409,8 @@ class KalmanResidual(LinearResidualGenerator):
             G_miss=B.reshape(nx, nu),
         )
 
-    def _initial_state(self, u0: Array, y0: Array) -> Array:
+    def initial_state(self, u0: Array, y0: Array) -> Array:
+        """Start at the model's steady state under the first input ``u0``."""
         return self.rest_state(u0)
 
     # --------------------------------------------------- time-varying gain
@@ -716,7 +523,7 @@ class KalmanResidual(LinearResidualGenerator):
         ny = len(self.model_.outputs)
         if n == 0:
             return np.empty((0, ny))
-        x = self._initial_state(U[0], Y[0])
+        x = self.initial_state(U[0], Y[0])
         if not np.all(np.isfinite(Y)):
             self.reset(x)
             return np.array([self.update(u, y) for u, y in zip(U, Y, strict=True)])
@@ -726,8 +533,6 @@ class KalmanResidual(LinearResidualGenerator):
         for k in range(N):
             out[k], x = self._tv_step(x, U[k], Y[k], sched.K[k], sched.W[k])
         if n > N:
-            from fdi.residuals._lti import lti_response
-
             f = self.form_
             out[N:] = lti_response(f.F, f.G, f.H, f.J, np.hstack([U[N:], Y[N:]]), x)
         return out
@@ -783,7 +588,7 @@ class KalmanResidual(LinearResidualGenerator):
         self._check_fitted()
         u, y = self._check_sample(u, y)
         if getattr(self, "_xi", None) is None:
-            self._xi = self._initial_state(u, y)
+            self._xi = self.initial_state(u, y)
         x = self._xi
         assert x is not None
         m = self.model_
@@ -813,307 +618,3 @@ class KalmanResidual(LinearResidualGenerator):
 
 
 # ---------------------------------------------------------- extended filter
-class ExtendedKalmanResidual(ResidualGenerator):
-    r"""Innovation residuals of an extended Kalman filter for the three-tank system.
-
-    Model: the healthy nonlinear plant
-    :math:`\dot h = f(h, q)` (:meth:`ThreeTank.derivative
-    <fdi.plants.three_tank.ThreeTank.derivative>`), discretised by
-    ``substeps`` steps of the classical fourth-order Runge-Kutta method over
-    the sample period with the pump flows held (zero-order hold, as in the
-    simulation), :math:`h_{k+1} = \phi(h_k, q_k) + w_k`; the levels are
-    measured directly, :math:`y_k = h_k + v_k` (``C = I``).
-
-    .. math::
-
-        e_k &= y_k - \hat h_{k|k-1}, \quad S_k = P_{k|k-1} + R, \quad
-        K_k = P_{k|k-1} S_k^{-1}, \\
-        \hat h_{k|k} &= \hat h_{k|k-1} + K_k e_k, \quad
-        P_{k|k} = (I - K_k) P_{k|k-1} (I - K_k)^T + K_k R K_k^T, \\
-        \hat h_{k+1|k} &= \phi(\hat h_{k|k}, q_k), \quad
-        P_{k+1|k} = F_k P_{k|k} F_k^T + Q, \quad
-        F_k = \partial\phi / \partial h \,|_{\hat h_{k|k}, q_k}
-
-    (Simon 2006, ch. 13, discrete-time EKF).  :math:`F_k` is the Jacobian of
-    the Runge-Kutta step itself, by central differences (step
-    ``1e-6 * h_max``): it linearises the map the filter actually uses, and
-    stays finite where :meth:`~fdi.plants.three_tank.ThreeTank.linearize`
-    fails (equal levels in neighbouring tanks, where :math:`\sqrt{\cdot}` has
-    infinite slope).
-
-    Parameters
-    ----------
-    fs : float
-        Sampling rate in Hz.
-    Q : array_like of shape (3, 3) or (3,), optional
-        Process-noise covariance per sample; default
-        :math:`10^{-6}\operatorname{diag}(R)` (the rule of :class:`KalmanResidual`
-        with ``C = I``).
-    R : array_like of shape (3, 3) or (3,), optional
-        Measurement-noise covariance; default estimated from the healthy
-        ``Y`` given to :meth:`fit` (:func:`estimate_noise_variance`), or
-        without ``Y`` the rule of :class:`KalmanResidual`: each level's noise
-        standard deviation is ``h_max * 10 ** (-DEFAULT_SNR_DB / 20)``
-        (19.6 mm for the default tanks).
-    whiten : bool
-        Return :math:`L_k^{-1} e_k` (:math:`S_k = L_k L_k^T`), whose squared
-        norm is the NIS.
-    substeps : int
-        Runge-Kutta steps per sample period.  One step at ``fs = 1`` Hz
-        differs from the simulation's eight by about 1e-11 m per sample (the
-        levels' time constants are tens of seconds).
-
-    Attributes
-    ----------
-    plant_ : ThreeTank
-        The plant whose model is used.
-    model_ : DiscreteModel
-        The ZOH linearisation at the nominal operating point; it names the
-        signals (inputs ``q1, q2``, outputs ``h1, h2, h3``) and gives the
-        initial covariance.
-    Q_, R_ : ndarray of shape (3, 3)
-        Covariances used.
-    P0_ : ndarray of shape (3, 3)
-        Initial a-priori covariance: ten times the steady-state Kalman
-        covariance of ``model_`` (as :class:`KalmanResidual` with
-        ``steady_state=False``).
-    residual_names_ : tuple of str
-        ``innovation_h1`` ... or, whitened, ``white_h1`` ...
-    S_k_, P_k_ : ndarray of shape (3, 3)
-        Streaming: innovation covariance of the latest step and the
-        a-priori covariance after it.
-    missing_ : bool
-        Streaming: the latest sample was lost (NaN in ``y``).
-
-    Notes
-    -----
-    The filter is nonlinear, so :meth:`residuals` is a Python loop over the
-    samples (about 0.4 ms per sample, most of it in the 28 calls of
-    ``plant.derivative`` per step) and equals looping :meth:`update`.
-    A lost sample (any NaN in ``y``) is a time update only.  The initial
-    estimate :math:`\hat h_{0|-1}` is the plant's steady state under the first
-    (clipped) pump flows, or the first measurement where there is none.
-    Levels are not clipped to :math:`[0, h_{max}]` in the filter (the plant
-    clips; the healthy filter never gets there).
-    """
-
-    def __init__(
-        self,
-        fs: float | None = None,
-        Q: Any = None,
-        R: Any = None,
-        whiten: bool = False,
-        substeps: int = 1,
-    ) -> None:
-        self.fs = fs
-        self.Q = Q
-        self.R = R
-        self.whiten = whiten
-        self.substeps = substeps
-
-    def fit(self, plant: Any, U: Any = None, Y: Any = None) -> ExtendedKalmanResidual:
-        """Set up the filter for ``plant``.
-
-        Parameters
-        ----------
-        plant : ThreeTank
-            The nonlinear plant.
-        U : array_like of shape (n_samples, 2), optional
-            Healthy pump flows (checked against ``Y`` when both are given).
-        Y : array_like of shape (n_samples, 3), optional
-            Healthy levels; used to estimate ``R`` when ``R`` is None.
-
-        Returns
-        -------
-        ExtendedKalmanResidual
-            ``self``.
-
-        Raises
-        ------
-        TypeError
-            If ``plant`` is not a :class:`~fdi.plants.three_tank.ThreeTank`,
-            or ``whiten``/``substeps`` has the wrong type.
-        ParameterError
-            If ``fs`` is missing or invalid, ``R`` is None without ``Y`` and
-            the rated default cannot be formed, a covariance is not symmetric
-            or not positive (semi)definite, or ``substeps < 1``.
-        ShapeError
-            If a covariance or ``Y`` has the wrong shape.
-        """
-        if not isinstance(plant, ThreeTank):
-            raise TypeError(
-                "plant must be a ThreeTank (the EKF uses its nonlinear derivative, and is "
-                f"written for the three-tank system only); found {type(plant).__name__}; for "
-                "a linear(ised) plant use KalmanResidual"
-            )
-        fs = _check_rate(self.fs)
-        _check_bool("whiten", self.whiten)
-        sub = self.substeps
-        if isinstance(sub, bool) or not isinstance(sub, (int, np.integer)):
-            raise TypeError(f"substeps must be an int; found {type(sub).__name__} {sub!r}")
-        if sub < 1:
-            raise ParameterError(f"substeps must be >= 1; found {sub!r}")
-        model = discrete_model(plant, fs)
-        if U is not None and Y is not None:
-            _check_fit_signals(self, model, U, Y)
-        self.model_ = model
-        ny = len(model.outputs)
-        self.plant_ = plant
-        self.R_ = _measurement_R(type(self).__name__, self.R, Y, ny, plant, model.outputs)
-        self.Q_ = (
-            _default_Q(model.C, self.R_)
-            if self.Q is None
-            else _covariance("Q", self.Q, model.nx, definite=False)
-        )
-        P = scipy.linalg.solve_discrete_are(model.A.T, model.C.T, self.Q_, self.R_)
-        self.P0_ = _P0_FACTOR * 0.5 * (P + P.T)
-        prefix = "white_" if self.whiten else "innovation_"
-        self.residual_names_ = tuple(prefix + name for name in model.outputs)
-        self._dt = 1.0 / fs
-        self._sub = int(sub)
-        self.reset()
-        return self
-
-    # ------------------------------------------------------------- model
-    def rest_state(self, u0: Any) -> Array:
-        """Healthy steady levels under the pump flows ``u0`` (clipped to ``[0, q_max]``).
-
-        Parameters
-        ----------
-        u0 : array_like of shape (2,)
-            Pump flows in m^3/s.
-
-        Returns
-        -------
-        ndarray of shape (3,)
-            Levels in m.
-        """
-        self._check_fitted()
-        q = np.clip(np.asarray(u0, dtype=float), 0.0, self.plant_.params.q_max)
-        return np.asarray(self.plant_.steady_state(q), dtype=float)
-
-    def _step(self, h: Array, q: Array) -> Array:
-        """Advance ``h`` by one sample period: ``substeps`` RK4 steps, ``q`` held."""
-        f = self.plant_.derivative
-        dt = self._dt / self._sub
-        for _ in range(self._sub):
-            k1 = f(h, q)
-            k2 = f(h + 0.5 * dt * k1, q)
-            k3 = f(h + 0.5 * dt * k2, q)
-            k4 = f(h + dt * k3, q)
-            h = h + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-        return np.asarray(h, dtype=float)
-
-    def _jacobian(self, h: Array, q: Array) -> Array:
-        """Central differences of :meth:`_step` in ``h`` (error O(step^2))."""
-        d = _FD_STEP * self.plant_.params.h_max
-        F = np.empty((3, 3))
-        for j in range(3):
-            dh = np.zeros(3)
-            dh[j] = d
-            F[:, j] = (self._step(h + dh, q) - self._step(h - dh, q)) / (2.0 * d)
-        return F
-
-    def _initial_state(self, u0: Array, y0: Array) -> Array:
-        try:
-            return self.rest_state(u0)
-        except ParameterError:
-            return np.clip(np.where(np.isfinite(y0), y0, 0.0), 0.0, self.plant_.params.h_max)
-
-    # ---------------------------------------------------- batch/streaming
-    def residuals(self, U: Any, Y: Any) -> Array:
-        """Residuals of a whole record, ``(n_samples, 3)`` (a loop over :meth:`update`).
-
-        Parameters
-        ----------
-        U : array_like of shape (n_samples, 2)
-            Pump flows.
-        Y : array_like of shape (n_samples, 3)
-            Measured levels; NaN marks a lost sample.
-
-        Returns
-        -------
-        ndarray of shape (n_samples, 3)
-            Innovations (whitened if ``whiten``).
-        """
-        U, Y = self._check_signals(U, Y)
-        if U.shape[0] == 0:
-            return np.empty((0, len(self.model_.outputs)))
-        self.reset(self._initial_state(U[0], Y[0]))
-        return np.array([self.update(u, y) for u, y in zip(U, Y, strict=True)])
-
-    def reset(self, x0: Any = None) -> ExtendedKalmanResidual:
-        r"""Clear the streaming state.
-
-        Parameters
-        ----------
-        x0 : array_like of shape (3,), optional
-            Initial estimate :math:`\hat h_{0|-1}`; default as in :meth:`residuals`.
-
-        Returns
-        -------
-        ExtendedKalmanResidual
-            ``self``.
-        """
-        self._check_fitted()
-        if x0 is None:
-            self._x: Array | None = None
-        else:
-            x = np.asarray(x0, dtype=float).reshape(-1)
-            if x.shape != (3,):
-                raise ShapeError(
-                    f"Incompatible dimensions of x0; expected (3,) but found {x.shape}"
-                )
-            self._x = x.copy()
-        self._P = self.P0_.copy()
-        self.P_k_ = self._P.copy()
-        self.S_k_ = self._P + self.R_
-        self.missing_ = False
-        return self
-
-    def update(self, u: Any, y: Any) -> Array:
-        """Run one EKF step; return the residual ``(3,)``.
-
-        Parameters
-        ----------
-        u : array_like of shape (2,)
-            Pump flows of this sample.
-        y : array_like of shape (3,)
-            Measured levels; any NaN marks a lost sample (NaN residual,
-            ``missing_`` set, time update only).
-
-        Returns
-        -------
-        ndarray of shape (3,)
-            The innovation (whitened if ``whiten``).
-        """
-        self._check_fitted()
-        u, y = self._check_sample(u, y)
-        if not np.all(np.isfinite(u)):
-            raise ParameterError("u must be finite (the known pump flows); found NaN or inf")
-        if getattr(self, "_x", None) is None:
-            self._x = self._initial_state(u, y)
-        x = self._x
-        assert x is not None
-        P = self._P
-        S = P + self.R_
-        S = 0.5 * (S + S.T)
-        self.S_k_ = S
-        if np.all(np.isfinite(y)):
-            e = y - x
-            K = np.linalg.solve(S, P).T  # P S^-1 (P, S symmetric)
-            r = _whitener(S) @ e if self.whiten else e
-            x = x + K @ e
-            IK = np.eye(3) - K
-            # Joseph form: symmetric and PSD under rounding for any gain (see KalmanResidual).
-            P = IK @ P @ IK.T + K @ self.R_ @ K.T
-            self.missing_ = False
-        else:
-            r = np.full(3, np.nan)
-            self.missing_ = True
-        F = self._jacobian(x, u)
-        self._x = self._step(x, u)
-        P = F @ P @ F.T + self.Q_
-        self._P = 0.5 * (P + P.T)
-        self.P_k_ = self._P.copy()
-        return np.asarray(r, dtype=float)
