@@ -20,7 +20,7 @@ from collections import defaultdict
 
 import numpy as np
 
-from fdi.data import make_dataset
+from fdi.datasets import make_dataset
 
 
 def main(argv: list[str] | None = None) -> None:

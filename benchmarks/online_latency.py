@@ -26,7 +26,7 @@ import numpy as np
 from filterpy.kalman import KalmanFilter
 
 from fdi.decision import CUSUM
-from fdi.diagnoser import OnlineDiagnoser
+from fdi.diagnosis.online import OnlineDiagnoser
 from fdi.faults import Fault
 from fdi.isolation import SignatureMatrix
 from fdi.plants import DCMotor
@@ -135,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     f = obs.form_
     err_sys = control.ss(f.F, f.G, f.H, f.J, obs.model_.dt)
     W = np.hstack([Ub, Yb])
-    x0 = obs._initial_state(Ub[0], Yb[0])
+    x0 = obs.initial_state(Ub[0], Yb[0])
     t0 = time.perf_counter()
     ref = control.forced_response(err_sys, U=W.T, X0=x0).outputs.T
     t_ctrl = time.perf_counter() - t0

@@ -81,3 +81,37 @@ def as_signal(name: str, value: Any, n: int, *, columns: int | None = None) -> N
     if not np.all(np.isfinite(arr)):
         raise ParameterError(f"{name} must be finite everywhere; found NaN or inf")
     return arr
+
+
+def check_int(name: str, value: Any, low: int) -> int:
+    """Return ``value`` as an int ``>= low``, or raise."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{name} must be an integer; found {type(value).__name__} {value!r}")
+    out = int(value)
+    if out < low:
+        raise ParameterError(f"{name} must be >= {low}; found {out}")
+    return out
+
+
+def as_residuals(name: str, R: Any, n_residuals: int | None = None) -> NDArray[np.float64]:
+    """Validate a residual array ``(n_samples, n_residuals)``; NaN allowed, inf not."""
+    R = np.asarray(R, dtype=float)
+    expected = "n_residuals" if n_residuals is None else str(n_residuals)
+    if R.ndim != 2 or (n_residuals is not None and R.shape[1] != n_residuals):
+        raise ShapeError(
+            f"Incompatible dimensions of {name}; expected (n_samples, {expected}) "
+            f"but found {R.shape}"
+        )
+    if R.shape[1] == 0:
+        raise ShapeError(f"{name} must have at least one residual column; found {R.shape}")
+    if np.isinf(R).any():
+        row = int(np.flatnonzero(np.isinf(R).any(axis=1))[0])
+        raise ParameterError(
+            f"{name} must not contain inf (NaN marks a lost sample); found inf in row {row}"
+        )
+    return R
+
+
+def valid_rows(X: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Rows without any NaN."""
+    return np.asarray(~np.isnan(X).any(axis=1))

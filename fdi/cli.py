@@ -37,7 +37,16 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from fdi import __version__
+from fdi.bench import available_methods, load_suite, run_suite
+from fdi.bench.reproduce import make_figures, reproduce
+from fdi.control import speed_controller
+from fdi.data.record import save_record
+from fdi.datasets.motor import make_dataset
 from fdi.faults import MODES, Fault
+from fdi.plants.dc_motor import DCMotor
+from fdi.plants.three_tank import ThreeTank
+from fdi.plotting import plot_record
+from fdi.simulate import simulate
 
 __all__ = ["main", "parse_fault"]
 
@@ -340,7 +349,6 @@ def _in_output_dir(option: str, path: str | os.PathLike[str], work: Callable[[],
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from fdi.bench.reproduce import reproduce
 
     start = time.perf_counter()
     n_jobs = _n_jobs(args.jobs)
@@ -366,7 +374,6 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from fdi.bench import available_methods, load_suite, run_suite
 
     if args.list:
         for name, spec in available_methods().items():
@@ -395,7 +402,6 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_figures(args: argparse.Namespace) -> int:
-    from fdi.bench.reproduce import make_figures
 
     results = Path(args.results)
     dest = Path(args.out) if args.out is not None else results / "figures"
@@ -406,10 +412,6 @@ def _cmd_figures(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from fdi.data.record import save_record
-    from fdi.plants.dc_motor import DCMotor
-    from fdi.plants.three_tank import ThreeTank
-    from fdi.simulate import simulate
 
     faults = [parse_fault(text) for text in args.fault]
     controller = None
@@ -417,7 +419,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         motor = DCMotor(args.motor)
         fs = 2000.0 if args.fs is None else args.fs
         if args.closed_loop:
-            controller = motor.speed_controller(fs)
+            controller = speed_controller(motor, fs)
         plant: Any = motor
     else:
         if args.motor is not None:
@@ -446,8 +448,6 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     )
     path = save_record(record, args.out)
     if args.plot:
-        from fdi.plotting import plot_record
-
         try:
             plot = plot_record(record, args.plot)
         except BaseException:
@@ -472,7 +472,6 @@ def _check_destination(option: str, path: str, suffixes: tuple[str, ...]) -> Non
 
 
 def _cmd_dataset(args: argparse.Namespace) -> int:
-    from fdi.data.presets import make_dataset
 
     if args.noiseless and args.snr_db is not None:
         raise ValueError("--noiseless and --snr-db exclude each other")

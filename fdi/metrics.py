@@ -5,7 +5,9 @@ Classification metrics are scikit-learn's, collected in one call
 per-sample alarm sequences of records:
 
 * **detection delay**: time from the fault onset to the first alarm at or
-  after it (``inf`` when the fault is missed);
+  after it (``inf`` when the fault is missed); with ``consecutive=k`` the
+  first alarm that starts a run of ``k`` alarms in a row (the k-consecutive
+  rule of the TEP literature, :func:`first_detection`);
 * **false-alarm rate**: fraction of healthy samples with an alarm (per
   sample), and the number of alarm *events* (rising edges) per hour of
   healthy operation;
@@ -13,6 +15,14 @@ per-sample alarm sequences of records:
   after the onset;
 * **isolation accuracy**: fraction of detected faults whose isolated class is
   the true class.
+
+The harness scores windows, not samples: :func:`window_error_rates` gives
+its false-alarm rate (per healthy window) and missed-detection rate (per
+faulty window), the ``false_alarm_rate`` and ``missed_detection_rate``
+rows of ``results.csv``.  A window is labelled by its last sample (the
+window-end rule of :mod:`fdi.data.windows`).  Every detection-delay,
+false-alarm and missed-detection number of the framework (the harness, the
+TEP tables, the closed-loop response benchmark) comes from this module.
 
 Uncertainty and yardsticks of window-level scores:
 
@@ -46,9 +56,11 @@ __all__ = [
     "detection_delay",
     "detection_probability",
     "false_alarm_rate",
+    "first_detection",
     "isolation_accuracy",
     "missed_detection_rate",
     "model_flops",
+    "window_error_rates",
 ]
 
 
@@ -59,8 +71,42 @@ def _alarms(name: str, alarms: Any) -> NDArray[np.bool_]:
     return arr.astype(bool)
 
 
-def detection_delay(alarms: Any, onset: int, fs: float) -> float:
-    """Seconds from the onset sample to the first alarm at or after it.
+def first_detection(alarms: Any, start: int = 0, *, consecutive: int = 1) -> int | None:
+    """Return the samples from ``start`` to the first detection (None when there is none).
+
+    A detection is the first alarm at or after ``start`` that begins a run of
+    ``consecutive`` alarms in a row (``consecutive=1``: the first alarm).
+
+    Parameters
+    ----------
+    alarms : array_like of shape (n_samples,)
+        0/1 alarm flags.
+    start : int
+        First sample searched (the onset).
+    consecutive : int
+        Alarms in a row that make a detection.
+
+    Returns
+    -------
+    int or None
+        The offset of the detection from ``start``.
+    """
+    a = _alarms("alarms", alarms)
+    if isinstance(consecutive, bool) or not isinstance(consecutive, int) or consecutive < 1:
+        raise ParameterError(f"consecutive must be an int >= 1; found {consecutive!r}")
+    post = a[start:]
+    if consecutive == 1:
+        hits = np.flatnonzero(post)
+    elif post.size < consecutive:
+        return None
+    else:
+        run = np.convolve(post.astype(int), np.ones(consecutive, dtype=int), mode="valid")
+        hits = np.flatnonzero(run == consecutive)
+    return None if hits.size == 0 else int(hits[0])
+
+
+def detection_delay(alarms: Any, onset: int, fs: float, *, consecutive: int = 1) -> float:
+    """Seconds from the onset sample to the first detection at or after it.
 
     Parameters
     ----------
@@ -70,19 +116,21 @@ def detection_delay(alarms: Any, onset: int, fs: float) -> float:
         Index of the first faulty sample.
     fs : float
         Sampling rate in Hz.
+    consecutive : int
+        Alarms in a row that make a detection (:func:`first_detection`).
 
     Returns
     -------
     float
-        The delay in seconds, ``inf`` when no alarm follows the onset.
+        The delay in seconds, ``inf`` when no detection follows the onset.
     """
     a = _alarms("alarms", alarms)
     if not 0 <= onset < a.size:
         raise ParameterError(f"onset must be a sample index in [0, {a.size}); found {onset!r}")
     if not fs > 0:
         raise ParameterError(f"fs must be > 0; found {fs!r}")
-    hits = np.flatnonzero(a[onset:])
-    return math.inf if hits.size == 0 else float(hits[0]) / fs
+    hit = first_detection(a, onset, consecutive=consecutive)
+    return math.inf if hit is None else float(hit) / fs
 
 
 def false_alarm_rate(alarms: Any, labels: Any, fs: float | None = None) -> dict[str, float]:
@@ -123,6 +171,38 @@ def missed_detection_rate(alarms_per_record: Sequence[Any], onsets: Sequence[int
         not _alarms("alarms", a)[k:].any() for a, k in zip(alarms_per_record, onsets, strict=True)
     ]
     return float(np.mean(missed))
+
+
+def window_error_rates(predicted: Any, labels: Any) -> dict[str, float]:
+    """False-alarm and missed-detection rates of window decisions (per window).
+
+    Parameters
+    ----------
+    predicted : array_like of int, shape (n_windows,)
+        Decided class of every window (0 healthy).
+    labels : array_like of int, shape (n_windows,)
+        True class of every window (its last sample's label).
+
+    Returns
+    -------
+    dict
+        ``false_alarm_rate``: fraction of healthy windows decided faulty;
+        ``missed_detection_rate``: fraction of faulty windows decided
+        healthy.  NaN where there is no window of the kind.
+    """
+    pred = np.asarray(predicted).reshape(-1)
+    lab = np.asarray(labels).reshape(-1)
+    if pred.shape != lab.shape:
+        raise ShapeError(
+            f"labels must have the shape of predicted {pred.shape}; found {lab.shape}"
+        )
+    healthy = lab == 0
+    return {
+        "false_alarm_rate": float(np.mean(pred[healthy] != 0)) if healthy.any() else math.nan,
+        "missed_detection_rate": float(np.mean(pred[~healthy] == 0))
+        if (~healthy).any()
+        else math.nan,
+    }
 
 
 def isolation_accuracy(true_classes: Any, isolated: Any, detected: Any) -> float:

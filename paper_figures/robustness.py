@@ -2,7 +2,7 @@
 
 Study ``robustness``.  Each method is trained on nominal data and tested
 once on nominal data and once on the shifted condition (an unseen motor and
-load profile, :mod:`fdi.data.presets`).  Two bars per method (nominal solid,
+load profile, :mod:`fdi.datasets.motor`).  Two bars per method (nominal solid,
 shifted hatched, both in the method's colour): the mean over seeds, error
 bars ±1 sample standard deviation when there are several seeds; the change
 in percentage points is printed above each pair.

@@ -18,7 +18,7 @@ from fdi.residuals.banks import (
     SensorSignature,
 )
 from fdi.residuals.base import record_signals
-from fdi.residuals.luenberger import LuenbergerObserver
+from fdi.residuals.luenberger import DEFAULT_BANDWIDTH_FRACTION, LuenbergerObserver
 from fdi.simulate import simulate
 
 FS = 2000.0
@@ -241,7 +241,6 @@ def test_dos_with_one_output_is_one_observer():
     ("params", "match"),
     [
         ({"poles": [-1.0, -2.0], "bandwidth_hz": 5.0}, r"exactly one of poles and .*found both"),
-        ({}, r"exactly one of poles and bandwidth_hz .*found neither"),
         ({"poles": [-1.0]}, r"expected 2 \(one per state\) but found 1"),
         ({"bandwidth_hz": 5.0, "outputs": ["torque"]}, r"Unknown output 'torque'"),
         ({"design": "lmi"}, r"design='lmi' needs decay"),
@@ -275,3 +274,12 @@ def test_bank_fit_and_shape_errors(cls):
         bank.residuals(np.zeros((3, 2)), np.zeros((3, 4)))
     with pytest.raises(ShapeError, match=r"dimensions of y; expected \(2,\) but found \(4,\)"):
         bank.update(np.zeros(2), np.zeros(4))
+
+
+@pytest.mark.parametrize("cls", SCHEMES)
+def test_bank_default_bandwidth_is_the_luenberger_default(cls):
+    bank = cls(fs=FS).fit(DCMotor())
+    assert bank.bandwidth_hz_ == pytest.approx(DEFAULT_BANDWIDTH_FRACTION * FS)
+    explicit = cls(fs=FS, bandwidth_hz=DEFAULT_BANDWIDTH_FRACTION * FS).fit(DCMotor())
+    for a, b in zip(bank.L_, explicit.L_, strict=True):
+        np.testing.assert_allclose(a, b)

@@ -14,9 +14,10 @@ import numpy as np
 import pytest
 
 import fdi
-import fdi.data.presets
+import fdi.cli
+import fdi.datasets.motor
 from fdi.cli import main, parse_fault
-from fdi.data.presets import Dataset
+from fdi.data.dataset import Dataset
 from fdi.data.record import load_record
 from fdi.exceptions import FaultSpecError, ParameterError
 from fdi.faults import Fault
@@ -576,7 +577,7 @@ def dataset_run(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     """One real ``fdi dataset --preset paper`` run, without --quiet, keeping the Dataset."""
     out = tmp_path_factory.mktemp("cli") / "paper"
     made: list[Dataset] = []
-    real = fdi.data.presets.make_dataset
+    real = fdi.datasets.motor.make_dataset
 
     def capture(*args: Any, **kwargs: Any) -> Dataset:
         ds = real(*args, **kwargs)
@@ -585,7 +586,7 @@ def dataset_run(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
 
     stdout, stderr = io.StringIO(), io.StringIO()
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(fdi.data.presets, "make_dataset", capture)
+        mp.setattr(fdi.cli, "make_dataset", capture)
         with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
             rc = main(["dataset", "--preset", "limit", "--out", str(out)])
     assert len(made) == 1
@@ -609,7 +610,7 @@ def fake_make_dataset(
         calls.append({"preset": preset, **kwargs})
         return dataset_run["dataset"]
 
-    monkeypatch.setattr(fdi.data.presets, "make_dataset", fake)
+    monkeypatch.setattr(fdi.cli, "make_dataset", fake)
     return calls
 
 
@@ -753,7 +754,7 @@ def test_dataset_interrupt(
     def interrupted(*args: Any, **kwargs: Any) -> Dataset:
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(fdi.data.presets, "make_dataset", interrupted)
+    monkeypatch.setattr(fdi.cli, "make_dataset", interrupted)
     out = tmp_path / "o"
     rc, _, err = _run(["dataset", "--preset", "limit", "--out", str(out), "--quiet"], capsys)
     assert rc == 130

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from fdi.data import Record
-from fdi.data.motor_nuisance import motor_detectability, motor_paired_run
+from fdi.datasets.motor_nuisance import motor_detectability, motor_paired_run
 from fdi.detectability import (
     D2_LIMIT,
     Nuisance,
@@ -176,14 +176,14 @@ def test_motor_index_is_invariant_to_the_record_seed() -> None:
 
 @pytest.mark.parametrize("bad", [0, -1.0, math.nan, math.inf, True, "3"])
 def test_severity_must_be_a_positive_multiple(bad: object) -> None:
-    from fdi.data import make_dataset
+    from fdi.datasets import make_dataset
 
     with pytest.raises(ParameterError, match="severity must be a finite number > 0"):
         make_dataset("limit", severity=bad)  # type: ignore[arg-type]
 
 
 def test_unknown_preset_is_refused() -> None:
-    from fdi.data import make_dataset
+    from fdi.datasets import make_dataset
 
     with pytest.raises(ParameterError, match="preset must be one of 'paper', 'paper-small'"):
         make_dataset("papr")
@@ -210,7 +210,7 @@ def test_split_detectability_shape_is_checked() -> None:
 
 @pytest.fixture(scope="module")
 def paper_small() -> object:
-    from fdi.data import make_dataset
+    from fdi.datasets import make_dataset
 
     # A design seed, apart from the benchmark's 0-2.
     return make_dataset("paper-small", seed=100)
@@ -243,7 +243,7 @@ def test_paper_regime_puts_the_fault_in_the_signal(paper_small: object) -> None:
 
 
 def test_paper_preset_test_split_is_large_enough() -> None:
-    from fdi.data import PRESETS
+    from fdi.datasets import PRESETS
 
     spec = PRESETS["paper"]
     n_test = sum(round(spec.split[2] * c) for c in spec.records_per_class.values())

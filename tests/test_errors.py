@@ -8,9 +8,11 @@ import re
 import numpy as np
 import pytest
 
-from fdi.data.presets import make_dataset
+from fdi.control import speed_controller
+from fdi.control.pid import PIDController
 from fdi.data.record import Record
 from fdi.data.windows import window_record
+from fdi.datasets.motor import make_dataset
 from fdi.exceptions import (
     FaultSpecError,
     NyquistError,
@@ -22,7 +24,6 @@ from fdi.faults import Fault
 from fdi.plants.dc_motor import DCMotor, DCMotorParams
 from fdi.plants.three_tank import ThreeTank
 from fdi.profiles import random_steps, steps
-from fdi.reconfiguration.pid import PIDController
 from fdi.simulate import simulate
 
 NAN = float("nan")
@@ -191,7 +192,7 @@ def test_profile_wrong_shape(motor: DCMotor, name: str, value: object, match: st
 
 def test_setpoint_wrong_shape(motor: DCMotor) -> None:
     with pytest.raises(ShapeError, match=r"setpoint must have shape \(400,\); found \(5,\)"):
-        simulate(motor, **SHORT, controller=motor.speed_controller(2000.0), setpoint=np.ones(5))
+        simulate(motor, **SHORT, controller=speed_controller(motor, 2000.0), setpoint=np.ones(5))
 
 
 @pytest.mark.parametrize("name", ["command", "load"])
@@ -211,7 +212,7 @@ def test_setpoint_without_controller(motor: DCMotor) -> None:
 
 def test_command_with_controller(motor: DCMotor) -> None:
     with pytest.raises(ParameterError, match=r"command is the open-loop input.*pass setpoint"):
-        simulate(motor, **SHORT, controller=motor.speed_controller(2000.0), command=12.0)
+        simulate(motor, **SHORT, controller=speed_controller(motor, 2000.0), command=12.0)
 
 
 def test_controller_without_update(motor: DCMotor) -> None:
@@ -223,7 +224,7 @@ def test_controller_without_update(motor: DCMotor) -> None:
 def test_controller_on_three_tank(motor: DCMotor, tank: ThreeTank) -> None:
     match = r"three_tank has no closed-loop mode; pass controller=None"
     with pytest.raises(ParameterError, match=match):
-        simulate(tank, duration=20.0, fs=1.0, controller=motor.speed_controller(1.0))
+        simulate(tank, duration=20.0, fs=1.0, controller=speed_controller(motor, 1.0))
 
 
 def test_load_on_three_tank(tank: ThreeTank) -> None:

@@ -10,6 +10,7 @@ from fdi.faults import Fault
 from fdi.plants import DCMotor
 from fdi.profiles import steps
 from fdi.residuals import UnknownInputEstimator, record_signals
+from fdi.residuals.kalman import DEFAULT_SNR_DB
 from fdi.simulate import simulate
 
 FS = 2000.0
@@ -56,7 +57,15 @@ def test_errors(setup):
     motor, _, _ = setup
     with pytest.raises(ParameterError, match="unknown_input 'torque' is not an input"):
         UnknownInputEstimator(fs=FS, unknown_input="torque").fit(motor, Y=np.ones((20, 2)))
-    with pytest.raises(ParameterError, match="R is None: pass R or healthy data Y"):
-        UnknownInputEstimator(fs=FS).fit(motor)
+    with pytest.raises(ParameterError, match=r"R is None .*no rated output values"):
+        UnknownInputEstimator().fit(motor.state_space(FS))
     with pytest.raises(ParameterError, match=r"R must have shape \(2, 2\)"):
         UnknownInputEstimator(fs=FS, R=np.eye(3)).fit(motor)
+
+
+def test_default_R_is_the_rated_noise(setup):
+    motor, _, _ = setup
+    est = UnknownInputEstimator(fs=FS).fit(motor)
+    rated = np.array([motor.rated[o] for o in est.model_.outputs])
+    expected = np.diag((rated * 10.0 ** (-DEFAULT_SNR_DB / 20.0)) ** 2)
+    np.testing.assert_allclose(est.R_, expected)

@@ -70,7 +70,7 @@ class DedicatedObservers(LinearResidualGenerator):
             np.vstack([B, B]),
         )
 
-    def _initial_state(self, u0: np.ndarray, y0: np.ndarray) -> np.ndarray:
+    def initial_state(self, u0: np.ndarray, y0: np.ndarray) -> np.ndarray:
         m = self.model_
         x = np.linalg.solve(np.eye(m.nx) - m.A, m.B @ u0)  # the model at rest under u0
         return np.concatenate([x, x])

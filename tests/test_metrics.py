@@ -14,9 +14,11 @@ from fdi.metrics import (
     classification_summary,
     detection_delay,
     false_alarm_rate,
+    first_detection,
     isolation_accuracy,
     missed_detection_rate,
     model_flops,
+    window_error_rates,
 )
 from fdi.plants import DCMotor
 from fdi.reference import reference_detector
@@ -91,3 +93,33 @@ def test_reference_detector_detects_small_faults_fast(motor):
     assert res.alarm_index >= 1000
     with pytest.raises(ParameterError, match="must carry at least one fault"):
         reference_detector(simulate(motor, **kw), simulate(motor, **kw))
+
+
+# ------------------------------------------------- the k-consecutive rule and window rates
+def test_first_detection_one_and_k_consecutive():
+    a = np.array([0, 1, 0, 1, 1, 1, 0, 1])
+    assert first_detection(a) == 1
+    assert first_detection(a, 2) == 1  # from sample 2 the first alarm is sample 3
+    assert first_detection(a, consecutive=3) == 3
+    assert first_detection(a, 4, consecutive=3) is None
+    assert first_detection(a, consecutive=9) is None
+    assert detection_delay(a, 2, 10.0, consecutive=3) == pytest.approx(0.1)
+    assert detection_delay(a, 0, 10.0, consecutive=4) == math.inf
+
+
+def test_first_detection_errors():
+    with pytest.raises(ParameterError, match="consecutive must be an int >= 1; found 0"):
+        first_detection([0, 1], consecutive=0)
+    with pytest.raises(ShapeError, match="alarms must be 1-D"):
+        first_detection(np.zeros((2, 2)))
+
+
+def test_window_error_rates_are_per_window():
+    pred = np.array([0, 1, 0, 2, 0, 3])
+    lab = np.array([0, 0, 0, 2, 1, 1])
+    rates = window_error_rates(pred, lab)
+    assert rates["false_alarm_rate"] == pytest.approx(1 / 3)
+    assert rates["missed_detection_rate"] == pytest.approx(1 / 3)
+    assert math.isnan(window_error_rates([1, 2], [1, 1])["false_alarm_rate"])
+    with pytest.raises(ShapeError, match=r"labels must have the shape of predicted \(2,\)"):
+        window_error_rates([0, 1], [0, 1, 1])

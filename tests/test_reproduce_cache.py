@@ -10,6 +10,7 @@ from typing import Any
 
 import pytest
 
+from fdi.bench import report
 from fdi.bench import reproduce as rep
 
 
@@ -55,11 +56,9 @@ def test_closed_loop_study_is_cached_by_its_configuration(
 def test_config_key_hashes_the_configuration_and_the_version(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    import fdi
-
     a = rep.config_key({"x": 1})
     assert a == rep.config_key({"x": 1}) != rep.config_key({"x": 2}) and len(a) == 24
-    monkeypatch.setattr(fdi, "__version__", "999")
+    monkeypatch.setattr(rep, "__version__", "999")
     assert rep.config_key({"x": 1}) != a
 
 
@@ -104,7 +103,7 @@ def test_table3_gets_the_loop_numbers_only_where_the_diagnoser_ran(tmp_path: Pat
                 value=0.8,
             )
         )
-    loop = rep._reconfiguration_cells(tmp_path, rows)
+    loop = report._reconfiguration_cells(tmp_path, rows)
     t = table3(rows, reconfiguration=loop)
     col = t.header.index("Control reconfiguration")
     by = {r[0]: r[col] for r in t.rows}
@@ -264,15 +263,13 @@ def _tables() -> dict[str, Any]:
 def test_example_records_are_kept_when_their_key_matches(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import fdi.data.presets as presets
-
     calls: list[str] = []
 
     def example_records(preset: str, *, seed: int = 0) -> dict[int, Any]:
         calls.append(preset)
         return {}
 
-    monkeypatch.setattr(presets, "example_records", example_records)
+    monkeypatch.setattr(rep, "example_records", example_records)
     p = rep.write_examples(tmp_path)
     assert json.loads(p.read_text(encoding="utf-8"))["key"] and calls == ["paper"]
     rep.write_examples(tmp_path)

@@ -7,7 +7,8 @@
 * :mod:`fdi.bench.runner` - joblib or Dask execution, cached and resumable;
 * :mod:`fdi.bench.results` - tidy CSV/Parquet and the manifest;
 * :mod:`fdi.bench.tables` - the paper's tables, measured;
-* :mod:`fdi.bench.reproduce` - ``fdi reproduce``: every study and REPORT.md.
+* :mod:`fdi.bench.reproduce` - ``fdi reproduce``: runs every study;
+* :mod:`fdi.bench.report` - its tables and REPORT.md, from the results files.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ The reconfiguration benchmark (:func:`fdi.reconfiguration.run_response_benchmark
 runs every diagnoser online, one sample at a time.  A learned window
 classifier of the harness (:func:`fdi.bench.registry.get_method`: the
 ``baselines`` come in through entry points, :mod:`fdi` never imports them)
-enters the loop through :class:`~fdi.reconfiguration.diagnosers.WindowDiagnoser`;
+enters the loop through :class:`~fdi.diagnosis.streaming.WindowDiagnoser`;
 this module trains one on closed-loop data of the benchmark's operating point:
 
 * :func:`closed_loop_records` simulates the loop (maxon RE 40 at half its
@@ -41,7 +41,15 @@ from typing import Any
 import numpy as np
 
 from fdi._validation import check_choice, check_finite_number, check_positive
+from fdi.bench.registry import get_method
+from fdi.control import speed_controller
+from fdi.data.record import Record
+from fdi.data.windows import STRADDLE_RULES, window_record
+from fdi.diagnosis.streaming import OracleDiagnoser, WindowDiagnoser
 from fdi.exceptions import ParameterError
+from fdi.reconfiguration.loop import simulate_closed_loop
+from fdi.reconfiguration.policies import NoReconfiguration, default_policy
+from fdi.reconfiguration.response import BENCHMARK_FAULTS, benchmark_scenario
 
 __all__ = [
     "DEFAULT_LEARNED",
@@ -85,7 +93,6 @@ def _seeds(name: str, seeds: Any) -> tuple[int, ...]:
 
 
 def _classes(classes: Any) -> tuple[int, ...]:
-    from fdi.reconfiguration.response import BENCHMARK_FAULTS
 
     allowed = (0, *sorted(BENCHMARK_FAULTS))
     if isinstance(classes, (str, bytes)) or not isinstance(classes, Sequence):
@@ -158,11 +165,6 @@ def closed_loop_records(
         run, seed-major (all classes of the first seed first; a faulty run's
         reconfigured repeat right after it).
     """
-    from fdi.reconfiguration.diagnosers import OracleDiagnoser
-    from fdi.reconfiguration.loop import simulate_closed_loop
-    from fdi.reconfiguration.policies import NoReconfiguration, default_policy
-    from fdi.reconfiguration.response import _scenario
-
     fs = check_positive("fs", fs)
     seeds = _seeds("seeds", seeds)
     classes = _classes(classes)
@@ -184,7 +186,7 @@ def closed_loop_records(
         sigma = None
         for c in classes:
             onset = round(float(np.random.default_rng([seed, c]).uniform(lo, hi)) * fs) / fs
-            sc = _scenario(motor, c, seed, fs, snr, duration, onset)
+            sc = benchmark_scenario(motor, c, seed, fs, snr, duration, onset)
             if sigma is None:
                 sigma = sc.noise_std(motor)  # depends on the seed only (fault-free loop)
             policies: list[Any] = [NoReconfiguration()]
@@ -193,7 +195,7 @@ def closed_loop_records(
             for policy in policies:
                 res = simulate_closed_loop(
                     motor,
-                    motor.speed_controller(fs),
+                    speed_controller(motor, fs),
                     OracleDiagnoser(sc.faults, fs, sc.n),
                     policy,
                     sc,
@@ -206,7 +208,6 @@ def closed_loop_records(
 def _windows(
     records: Sequence[Any], length: int, stride: int, straddle: str
 ) -> tuple[Any, Any, Any, Any]:
-    from fdi.data.windows import window_record
 
     Xs, ys, gs = [], [], []
     channels: tuple[str, ...] = ()
@@ -220,7 +221,6 @@ def _windows(
 
 
 def _check_records(records: Any, fs: float) -> tuple[list[Any], list[Any]]:
-    from fdi.data.record import Record
 
     if isinstance(records, (str, bytes)) or not isinstance(records, Sequence) or len(records) != 2:
         raise TypeError(
@@ -300,7 +300,7 @@ def learned_diagnoser(
     1. :func:`closed_loop_records` of ``seeds`` (training) and of
        ``heldout_seeds`` (scoring; must be disjoint from ``seeds``);
     2. windows of ``window_s`` (default 0.1 s, the ``paper`` preset's window,
-       :mod:`fdi.data.presets`) every ``stride_s`` (default: the window, no
+       :mod:`fdi.datasets.motor`) every ``stride_s`` (default: the window, no
        overlap, as the presets cut them), labelled by ``straddle``, channels
        :func:`fdi.data.window_channels` of the records (current, supply
        voltage, speed, temperature, commanded voltage, setpoint);
@@ -361,7 +361,7 @@ def learned_diagnoser(
         Time between the diagnoser's decisions in seconds (default 10 ms, the
         hop of the harness's sliding-window delay, :mod:`fdi.bench.jobs`).
     min_proba, confirm
-        As in :class:`~fdi.reconfiguration.diagnosers.WindowDiagnoser`.
+        As in :class:`~fdi.diagnosis.streaming.WindowDiagnoser`.
     onset : {"lag", "window"}
         The diagnoser's onset estimate: ``"window"``, the first sample of the
         episode's first window; ``"lag"``, the reporting sample minus a lag
@@ -392,10 +392,6 @@ def learned_diagnoser(
         ``train_time_s`` (the fit), ``simulate_time_s`` (the records),
         ``seeds`` and ``heldout_seeds``.
     """
-    from fdi.bench.registry import get_method
-    from fdi.data.windows import STRADDLE_RULES
-    from fdi.reconfiguration.diagnosers import WindowDiagnoser
-
     fs = check_positive("fs", fs)
     if not isinstance(method, str):
         raise TypeError(f"method must be a registry name (str); found {type(method).__name__}")

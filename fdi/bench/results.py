@@ -26,6 +26,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from fdi.bench.jobs import window_data
+from fdi.bench.registry import available_methods
 from fdi.data.record import atomic_write
 from fdi.exceptions import ParameterError
 
@@ -51,8 +53,6 @@ COLUMNS = (
 
 def tidy_rows(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """Flatten job results into tidy rows (one per job and metric)."""
-    from fdi.bench.registry import available_methods
-
     specs = available_methods()
     rows = []
     for res in results:
@@ -305,8 +305,6 @@ def read_windows(path: str | os.PathLike[str]) -> dict[str, dict[str, Any]]:
         before the artefact existed) and unreadable files are left out, so
         the tables fall back to the per-job interval columns for them.
     """
-    from fdi.bench.jobs import window_data
-
     p = Path(path)
     entries: dict[str, Any] = {}
     files = [p] if p.is_file() else [p / "artefacts.json"]

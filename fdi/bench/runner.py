@@ -47,6 +47,7 @@ from pathlib import Path
 from typing import Any
 
 from fdi.bench.jobs import Job, describe_job, run_job
+from fdi.bench.registry import get_method
 from fdi.data.record import atomic_write
 from fdi.exceptions import JobError, ParameterError, SchedulerError
 
@@ -174,8 +175,6 @@ def run_jobs(
     stats : dict
         ``computed`` and ``cached`` counts and ``wall_time_s``.
     """
-    from fdi.bench.registry import get_method
-
     if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs < 1:
         raise ParameterError(f"n_jobs must be an int >= 1; found {n_jobs!r}")
     if scheduler is not None and not isinstance(scheduler, str):

@@ -48,6 +48,7 @@ from typing import Any
 import numpy as np
 
 from fdi.bench.jobs import Job
+from fdi.bench.registry import get_dataset, get_method
 from fdi.exceptions import ParameterError
 
 __all__ = ["SNR_DB_RANGE", "MethodEntry", "Suite", "load_suite", "parse_suite"]
@@ -346,7 +347,6 @@ def parse_suite(doc: dict[str, Any], *, quick: bool = False, source: str = "") -
 
 
 def _parse(doc: dict[str, Any], *, quick: bool, source: str) -> Suite:
-    from fdi.bench.registry import get_dataset, get_method
 
     doc = copy.deepcopy(doc)
     _check_keys("top level", doc, _TOP_KEYS)

@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 
 from fdi.bench.tables import Table
 from fdi.exceptions import ParameterError, ShapeError
+from fdi.metrics import first_detection
 
 __all__ = [
     "classification_table",
@@ -85,14 +86,9 @@ def detection_metrics(
         "false_alarm_rate": float(a[~after].mean()) if (~after).any() else math.nan,
         "detection_rate": float(a[after].mean()) if after.any() else math.nan,
     }
-    post = a[after]
     tp = tt[after]
-    delay = math.inf
-    if post.size >= consecutive:
-        run = np.convolve(post.astype(int), np.ones(consecutive, dtype=int), mode="valid")
-        hit = np.flatnonzero(run == consecutive)
-        if hit.size:
-            delay = float(tp[hit[0]] - onset)
+    hit = first_detection(a[after], consecutive=consecutive)
+    delay = math.inf if hit is None else float(tp[hit] - onset)
     out["delay_s"] = delay
     return out
 

@@ -56,6 +56,7 @@ from scipy.stats import norm
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
+from fdi._validation import as_residuals, check_int, valid_rows
 from fdi.exceptions import ParameterError, ShapeError
 
 __all__ = [
@@ -63,6 +64,7 @@ __all__ = [
     "MIN_EXCEEDANCES",
     "Detector",
     "Standardizer",
+    "StatisticState",
     "check_false_alarm_rate",
     "empirical_threshold",
 ]
@@ -105,16 +107,6 @@ def check_false_alarm_rate(value: Any) -> float:
     return out
 
 
-def _check_int(name: str, value: Any, low: int) -> int:
-    """Return ``value`` as an int ``>= low``, or raise."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise TypeError(f"{name} must be an integer; found {type(value).__name__} {value!r}")
-    out = int(value)
-    if out < low:
-        raise ParameterError(f"{name} must be >= {low}; found {out}")
-    return out
-
-
 def _check_positive_or_none(name: str, value: Any) -> float | None:
     """Return ``None`` or ``value`` as a finite float ``> 0``, or raise."""
     if value is None:
@@ -125,30 +117,6 @@ def _check_positive_or_none(name: str, value: Any) -> float | None:
     if not (math.isfinite(out) and out > 0.0):
         raise ParameterError(f"{name} must be a finite number > 0 or None; found {out!r}")
     return out
-
-
-def _as_residuals(name: str, R: Any, n_residuals: int | None = None) -> NDArray[np.float64]:
-    """Validate a residual array ``(n_samples, n_residuals)``; NaN allowed, inf not."""
-    R = np.asarray(R, dtype=float)
-    expected = "n_residuals" if n_residuals is None else str(n_residuals)
-    if R.ndim != 2 or (n_residuals is not None and R.shape[1] != n_residuals):
-        raise ShapeError(
-            f"Incompatible dimensions of {name}; expected (n_samples, {expected}) "
-            f"but found {R.shape}"
-        )
-    if R.shape[1] == 0:
-        raise ShapeError(f"{name} must have at least one residual column; found {R.shape}")
-    if np.isinf(R).any():
-        row = int(np.flatnonzero(np.isinf(R).any(axis=1))[0])
-        raise ParameterError(
-            f"{name} must not contain inf (NaN marks a lost sample); found inf in row {row}"
-        )
-    return R
-
-
-def _valid_rows(X: NDArray[np.float64]) -> NDArray[np.bool_]:
-    """Rows without any NaN."""
-    return np.asarray(~np.isnan(X).any(axis=1))
 
 
 def _hold(scores: NDArray[np.float64], initial: float = 0.0) -> NDArray[np.float64]:
@@ -219,9 +187,9 @@ class Standardizer:
                 f"scale must be one of {', '.join(repr(s) for s in SCALES)}; found {scale!r}"
             )
         self.scale = scale
-        self.window = _check_int("scale_window", window, 2)
-        self.guard = _check_int("scale_guard", guard, 0)
-        self.refresh = _check_int("scale_refresh", refresh, 1)
+        self.window = check_int("scale_window", window, 2)
+        self.guard = check_int("scale_guard", guard, 0)
+        self.refresh = check_int("scale_refresh", refresh, 1)
         self.loc_: NDArray[np.float64] | None = None
         self.scale_: NDArray[np.float64] | None = None
 
@@ -238,7 +206,7 @@ class Standardizer:
         Standardizer
             ``self``.
         """
-        X = R[_valid_rows(R)]
+        X = R[valid_rows(R)]
         if X.shape[0] < 2:
             raise ParameterError(
                 f"R must hold at least 2 samples without NaN to estimate the residual scale; "
@@ -275,7 +243,7 @@ class Standardizer:
         assert self.loc_ is not None and self.scale_ is not None
         if self.scale == "fit":
             return np.asarray((R - self.loc_) / self.scale_, dtype=float)
-        valid = _valid_rows(R)
+        valid = valid_rows(R)
         out = np.full(R.shape, np.nan)
         out[valid] = self._trailing(np.ascontiguousarray(R[valid]))
         return out
@@ -361,10 +329,12 @@ class Standardizer:
 
 
 # ------------------------------------------------------------------------ detectors
-class _State(Protocol):
+class StatisticState(Protocol):
     """Streaming state of a statistic: one standardised sample in, one score out."""
 
-    def update(self, z: NDArray[np.float64]) -> float: ...  # pragma: no cover
+    def update(self, z: NDArray[np.float64]) -> float:  # pragma: no cover
+        """Process one standardised sample; return the score."""
+        ...
 
 
 class Detector(BaseEstimator):
@@ -415,7 +385,7 @@ class Detector(BaseEstimator):
         """Scores of a sequence of standardised samples without NaN (NaN = no score yet)."""
         raise NotImplementedError
 
-    def _new_state(self) -> _State:
+    def _new_state(self) -> StatisticState:
         """Return a fresh streaming state of the statistic."""
         raise NotImplementedError
 
@@ -444,7 +414,7 @@ class Detector(BaseEstimator):
             ``self``.
         """
         far = check_false_alarm_rate(self.false_alarm_rate)
-        R = _as_residuals("R", R)
+        R = as_residuals("R", R)
         self._check_params()
         self.scaler_ = Standardizer(
             self.scale,
@@ -454,7 +424,7 @@ class Detector(BaseEstimator):
         ).fit(R)
         self.n_residuals_ = R.shape[1]
         Z = self.scaler_.transform(R)
-        Zv = Z[_valid_rows(Z)]
+        Zv = Z[valid_rows(Z)]
         if Zv.shape[0] == 0:
             raise ParameterError(
                 "R has no sample with a scale estimate (all rows NaN or inside the warm-up of "
@@ -487,9 +457,9 @@ class Detector(BaseEstimator):
             The scores.
         """
         check_is_fitted(self, "threshold_")
-        R = _as_residuals("R", R, self.n_residuals_)
+        R = as_residuals("R", R, self.n_residuals_)
         Z = self.scaler_.transform(R)
-        valid = _valid_rows(Z)
+        valid = valid_rows(Z)
         out = np.full(R.shape[0], np.nan)
         if valid.any():
             out[valid] = self._batch_scores(np.ascontiguousarray(Z[valid]))

@@ -25,7 +25,8 @@ from numpy.typing import NDArray
 from scipy.linalg import solve_triangular
 from scipy.stats import chi2
 
-from fdi.decision.base import Detector, _check_int, _State, empirical_threshold
+from fdi._validation import check_int
+from fdi.decision.base import Detector, StatisticState, empirical_threshold
 from fdi.exceptions import ParameterError, ShapeError
 
 __all__ = ["ChiSquareTest"]
@@ -153,7 +154,7 @@ class ChiSquareTest(Detector):
         self.scale_refresh = scale_refresh
 
     def _check_params(self) -> None:
-        _check_int("window", self.window, 1)
+        check_int("window", self.window, 1)
         if not isinstance(self.calibrate, str) or self.calibrate not in CALIBRATIONS:
             raise ParameterError(
                 f"calibrate must be one of {', '.join(repr(c) for c in CALIBRATIONS)}; "
@@ -196,5 +197,5 @@ class ChiSquareTest(Detector):
     def _batch_scores(self, Z: NDArray[np.float64]) -> NDArray[np.float64]:
         return _moving_sum(_nis(self._L, Z), int(self.window))
 
-    def _new_state(self) -> _State:
+    def _new_state(self) -> StatisticState:
         return _ChiState(self._L, int(self.window))

@@ -27,10 +27,9 @@ from scipy.ndimage import maximum_filter1d
 from sklearn.base import clone
 from sklearn.utils.validation import check_is_fitted
 
+from fdi._validation import as_residuals, check_int
 from fdi.decision.base import (
     Detector,
-    _as_residuals,
-    _check_int,
     _hold,
     _windowed,
     check_false_alarm_rate,
@@ -45,8 +44,8 @@ _CHUNK_VALUES = 1 << 22
 
 
 def _check_k_n(k: Any, n: Any) -> tuple[int, int]:
-    n = _check_int("n", n, 1)
-    k = _check_int("k", k, 1)
+    n = check_int("n", n, 1)
+    k = check_int("k", k, 1)
     if k > n:
         raise ParameterError(f"k must satisfy 1 <= k <= n = {n}; found k={k}")
     return k, n
@@ -122,7 +121,7 @@ def min_hold(alarms: Any, samples: int) -> NDArray[np.int_]:
     ndarray of int, shape (n_samples,)
         Held alarms; ``c >= alarms`` everywhere.
     """
-    s = _check_int("samples", samples, 1)
+    s = check_int("samples", samples, 1)
     return _causal_max(_as_alarms(alarms), s).astype(int)
 
 
@@ -183,7 +182,7 @@ class MinHold:
     """
 
     def __init__(self, samples: int) -> None:
-        self.samples = _check_int("samples", samples, 1)
+        self.samples = check_int("samples", samples, 1)
         self.reset()
 
     def reset(self) -> MinHold:
@@ -307,7 +306,7 @@ class Confirmed(Detector):
 
     def _confirm(self, s: NDArray[np.float64]) -> NDArray[np.float64]:
         k, n = _check_k_n(self.k, self.n)
-        return _causal_max(_kth_largest(s, k, n), _check_int("hold", self.hold, 1))
+        return _causal_max(_kth_largest(s, k, n), check_int("hold", self.hold, 1))
 
     def fit(self, R: Any, y: Any = None) -> Self:
         """Fit the wrapped detector and calibrate the confirmed threshold on healthy residuals.
@@ -326,13 +325,13 @@ class Confirmed(Detector):
         """
         far = check_false_alarm_rate(self.false_alarm_rate)
         _check_k_n(self.k, self.n)
-        _check_int("hold", self.hold, 1)
+        check_int("hold", self.hold, 1)
         if not isinstance(self.detector, Detector) or isinstance(self.detector, Confirmed):
             raise TypeError(
                 "detector must be a fdi.decision Detector (not Confirmed); "
                 f"found {type(self.detector).__name__}"
             )
-        R = _as_residuals("R", R)
+        R = as_residuals("R", R)
         self.detector_ = clone(self.detector).fit(R)
         self.n_residuals_ = self.detector_.n_residuals_
         c = self._scores(R)

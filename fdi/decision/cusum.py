@@ -25,8 +25,9 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
+from sklearn.utils.validation import check_is_fitted
 
-from fdi.decision.base import Detector, _check_positive_or_none, _State
+from fdi.decision.base import Detector, StatisticState, _check_positive_or_none
 from fdi.exceptions import ParameterError
 
 __all__ = ["CUSUM", "lindley"]
@@ -237,6 +238,19 @@ class CUSUM(Detector):
         g = lindley(np.hstack([Z - k, -Z - k]))
         return np.asarray(g.max(axis=1), dtype=float)
 
-    def _new_state(self) -> _State:
+    @property
+    def statistics_(self) -> NDArray[np.float64]:
+        r"""The statistics :math:`g^+_i, g^-_i` of every channel after the last ``update``.
+
+        Interleaved per channel (``[g^+_0, g^-_0, g^+_1, ...]``), a view of the
+        streaming state: copy it to keep it.  The sample at which an entry
+        was last 0 is the CUSUM estimate of the change time (Page 1954).
+        """
+        check_is_fitted(self, "threshold_")
+        state = self._state
+        assert isinstance(state, _CusumState)
+        return state.g
+
+    def _new_state(self) -> StatisticState:
         h = self.threshold_ if self.restart else np.inf
         return _CusumState(self.n_residuals_, self._drift(), h)

@@ -38,7 +38,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from fdi.decision.base import Detector, _check_int, _check_positive_or_none, _State
+from fdi._validation import check_int
+from fdi.decision.base import Detector, StatisticState, _check_positive_or_none
 
 __all__ = ["GLR", "window_glr"]
 
@@ -153,7 +154,7 @@ class GLR(Detector):
         self.scale_refresh = scale_refresh
 
     def _check_params(self) -> None:
-        _check_int("window", self.window, 1)
+        check_int("window", self.window, 1)
         _check_positive_or_none("h", self.h)
 
     def _fixed_threshold(self) -> float | None:
@@ -162,5 +163,5 @@ class GLR(Detector):
     def _batch_scores(self, Z: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.asarray(window_glr(Z, int(self.window)).max(axis=1), dtype=float)
 
-    def _new_state(self) -> _State:
+    def _new_state(self) -> StatisticState:
         return _GLRState(self.n_residuals_, int(self.window))

@@ -23,7 +23,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from fdi.decision.base import Detector, _check_int, _check_positive_or_none, _State
+from fdi._validation import check_int
+from fdi.decision.base import Detector, StatisticState, _check_positive_or_none
 
 __all__ = ["AdaptiveThreshold", "ThresholdDetector"]
 
@@ -96,7 +97,7 @@ class ThresholdDetector(Detector):
     def _batch_scores(self, Z: NDArray[np.float64]) -> NDArray[np.float64]:
         return _norm(Z)
 
-    def _new_state(self) -> _State:
+    def _new_state(self) -> StatisticState:
         return _NormState()
 
 
@@ -213,8 +214,8 @@ class AdaptiveThreshold(Detector):
 
     def _check_params(self) -> None:
         _check_positive_or_none("k", self.k)
-        _check_int("window", self.window, 2)
-        _check_int("guard", self.guard, 0)
+        check_int("window", self.window, 2)
+        check_int("guard", self.guard, 0)
 
     def _fixed_threshold(self) -> float | None:
         return _check_positive_or_none("k", self.k)
@@ -227,5 +228,5 @@ class AdaptiveThreshold(Detector):
         s[~(sd > 0.0)] = np.nan
         return np.asarray(s, dtype=float)
 
-    def _new_state(self) -> _State:
+    def _new_state(self) -> StatisticState:
         return _AdaptiveState(int(self.window), int(self.guard))

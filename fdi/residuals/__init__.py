@@ -20,8 +20,9 @@ from fdi.residuals.base import (
     discrete_model,
     record_signals,
 )
+from fdi.residuals.ekf import ExtendedKalmanResidual
 from fdi.residuals.input_estimator import UnknownInputEstimator
-from fdi.residuals.kalman import ExtendedKalmanResidual, KalmanResidual, estimate_noise_variance
+from fdi.residuals.kalman import KalmanResidual, estimate_noise_variance
 from fdi.residuals.luenberger import LuenbergerObserver, lmi_observer_gain, place_observer_gain
 from fdi.residuals.parity import ParitySpace
 from fdi.residuals.uio import UnknownInputObserver

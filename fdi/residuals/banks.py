@@ -55,7 +55,7 @@ from numpy.typing import NDArray
 
 from fdi.exceptions import ParameterError
 from fdi.residuals.base import DiscreteModel, LinearForm, LinearResidualGenerator
-from fdi.residuals.luenberger import design_gain, observer_form
+from fdi.residuals.luenberger import DEFAULT_BANDWIDTH_FRACTION, design_gain, observer_form
 
 __all__ = ["DedicatedObserverScheme", "GeneralizedObserverScheme", "SensorSignature"]
 
@@ -168,6 +168,10 @@ class _ObserverBank(LinearResidualGenerator):
         subsets = self._subsets(ny)
         gains: list[NDArray[np.float64]] = []
         forms: list[LinearForm] = []
+        bandwidth = self.bandwidth_hz
+        if self.design == "place" and self.poles is None and bandwidth is None:
+            bandwidth = DEFAULT_BANDWIDTH_FRACTION / model.dt
+        self.bandwidth_hz_ = bandwidth if self.design == "place" else None
         for i, idx in enumerate(subsets):
             used = [model.outputs[j] for j in idx]
             what = (
@@ -179,7 +183,7 @@ class _ObserverBank(LinearResidualGenerator):
                 model,
                 design=self.design,
                 poles=self.poles,
-                bandwidth_hz=self.bandwidth_hz,
+                bandwidth_hz=bandwidth,
                 decay=self.decay,
                 gain_bound=self.gain_bound,
                 C=Ci,
@@ -204,7 +208,7 @@ class _ObserverBank(LinearResidualGenerator):
             G_miss=np.vstack([f.G_miss for f in forms]),
         )
 
-    def _initial_state(
+    def initial_state(
         self, u0: NDArray[np.float64], y0: NDArray[np.float64]
     ) -> NDArray[np.float64]:
         """Every observer starts at the model's steady state under the first input ``u0``."""
@@ -260,7 +264,10 @@ class DedicatedObserverScheme(_ObserverBank):
     poles : array_like of shape (n_states,), optional
         Continuous poles (rad/s) of every observer, mapped to :math:`e^{p\,\Delta t}`.
     bandwidth_hz : float, optional
-        Observer bandwidth, poles :math:`-2\pi f_{bw} [1, 1.2, \dots]`.
+        Observer bandwidth, poles :math:`-2\pi f_{bw} [1, 1.2, \dots]`.  With
+        neither ``poles`` nor ``bandwidth_hz`` (``design="place"``), every
+        observer is placed at :data:`~fdi.residuals.luenberger.DEFAULT_BANDWIDTH_FRACTION`
+        times the model's sampling rate (fs/20), as ``LuenbergerObserver`` is.
     decay, gain_bound : float, optional
         For ``design="lmi"``.
     inputs, outputs : sequence of str, optional
@@ -274,6 +281,9 @@ class DedicatedObserverScheme(_ObserverBank):
         Discrete eigenvalues of each observer's :math:`A - L C`.
     observer_outputs_ : tuple of tuple of str
         The outputs each observer is driven by.
+    bandwidth_hz_ : float or None
+        The bandwidth designed with (``bandwidth_hz`` or its default); None
+        with ``poles`` or ``design="lmi"``.
     residual_names_ : tuple of str
         ``"dos[<driving output>]:<residual output>"``, observer-major, e.g.
         ``"dos[speed]:current"``: observer driven by speed, error on current.
@@ -308,7 +318,10 @@ class GeneralizedObserverScheme(_ObserverBank):
     poles : array_like of shape (n_states,), optional
         Continuous poles (rad/s) of every observer, mapped to :math:`e^{p\,\Delta t}`.
     bandwidth_hz : float, optional
-        Observer bandwidth, poles :math:`-2\pi f_{bw} [1, 1.2, \dots]`.
+        Observer bandwidth, poles :math:`-2\pi f_{bw} [1, 1.2, \dots]`.  With
+        neither ``poles`` nor ``bandwidth_hz`` (``design="place"``), every
+        observer is placed at :data:`~fdi.residuals.luenberger.DEFAULT_BANDWIDTH_FRACTION`
+        times the model's sampling rate (fs/20), as ``LuenbergerObserver`` is.
     decay, gain_bound : float, optional
         For ``design="lmi"``.
     inputs, outputs : sequence of str, optional
@@ -322,6 +335,9 @@ class GeneralizedObserverScheme(_ObserverBank):
         Discrete eigenvalues of each observer's :math:`A - L C`.
     observer_outputs_ : tuple of tuple of str
         The outputs each observer is driven by.
+    bandwidth_hz_ : float or None
+        The bandwidth designed with (``bandwidth_hz`` or its default); None
+        with ``poles`` or ``design="lmi"``.
     residual_names_ : tuple of str
         ``"gos[~<excluded output>]:<residual output>"``, observer-major, e.g.
         ``"gos[~speed]:current"``: observer driven by all outputs but speed,

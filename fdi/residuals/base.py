@@ -27,6 +27,7 @@ from sklearn.base import BaseEstimator
 
 from fdi.data.record import Record
 from fdi.exceptions import ParameterError, ShapeError
+from fdi.residuals._lti import lti_response
 
 __all__ = ["DiscreteModel", "ResidualGenerator", "discrete_model", "record_signals"]
 
@@ -320,7 +321,7 @@ class LinearResidualGenerator(ResidualGenerator):
     """Base of the generators that are LTI filters of ``[u; y]`` (:class:`LinearForm`).
 
     Subclasses implement ``_design(model) -> LinearForm`` (called by
-    ``fit`` after :func:`discrete_model`) and ``_initial_state(u0, y0)``;
+    ``fit`` after :func:`discrete_model`) and ``initial_state(u0, y0)``;
     they get the batch path (vectorised, :func:`fdi.residuals._lti.lti_response`),
     the streaming path and the missing-sample rule from here.  A batch with
     NaN in ``Y`` runs the streaming loop so both paths always agree.
@@ -331,9 +332,24 @@ class LinearResidualGenerator(ResidualGenerator):
     def _design(self, model: DiscreteModel) -> LinearForm:
         raise NotImplementedError
 
-    def _initial_state(
+    def initial_state(
         self, u0: NDArray[np.float64], y0: NDArray[np.float64]
     ) -> NDArray[np.float64]:
+        """Filter state the streaming and batch paths start from, given the first sample.
+
+        Parameters
+        ----------
+        u0 : ndarray of shape (n_inputs,)
+            The first known input.
+        y0 : ndarray of shape (n_outputs,)
+            The first measurement.
+
+        Returns
+        -------
+        ndarray of shape (n_filter_states,)
+            The initial state of ``form_`` (the generator's own rule, e.g.
+            the model's rest state under ``u0``).
+        """
         raise NotImplementedError
 
     def _fit_model(self, plant: Any, fs: float | None, inputs: Any, outputs: Any) -> None:
@@ -347,10 +363,8 @@ class LinearResidualGenerator(ResidualGenerator):
         U, Y = self._check_signals(U, Y)
         if U.shape[0] == 0:
             return np.empty((0, self.form_.H.shape[0]))
-        xi0 = self._initial_state(U[0], Y[0])
+        xi0 = self.initial_state(U[0], Y[0])
         if np.all(np.isfinite(Y)):
-            from fdi.residuals._lti import lti_response
-
             f = self.form_
             return lti_response(f.F, f.G, f.H, f.J, (U, Y), xi0)
         self.reset(xi0)
@@ -377,7 +391,7 @@ class LinearResidualGenerator(ResidualGenerator):
         u, y = self._check_sample(u, y)
         f = self.form_
         if getattr(self, "_xi", None) is None:
-            self._xi = self._initial_state(u, y)
+            self._xi = self.initial_state(u, y)
         xi = self._xi
         assert xi is not None
         if np.all(np.isfinite(y)):

@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 from fdi._validation import check_positive
 from fdi.exceptions import ParameterError
 from fdi.residuals.base import DiscreteModel, LinearForm, LinearResidualGenerator, discrete_model
-from fdi.residuals.kalman import estimate_noise_variance
+from fdi.residuals.covariance import _rated_R, estimate_noise_variance
 
 __all__ = ["UnknownInputEstimator"]
 
@@ -52,8 +52,12 @@ class UnknownInputEstimator(LinearResidualGenerator):
         Random-walk standard deviation of the unknown input per sample, in
         its units; default: 1e-3 of the largest input gain scale, see Notes.
     R : array_like, optional
-        Measurement-noise covariance; estimated from ``Y`` in ``fit`` when
-        omitted (:func:`fdi.residuals.kalman.estimate_noise_variance`).
+        Measurement-noise covariance.  When omitted it is estimated from
+        healthy ``Y`` given to ``fit``
+        (:func:`fdi.residuals.kalman.estimate_noise_variance`), else taken from
+        the plant's rated output values at
+        :data:`~fdi.residuals.kalman.DEFAULT_SNR_DB` (as ``KalmanResidual``
+        does).
     state_std : float
         Relative process noise on the other states (numerical regularisation).
     inputs, outputs : sequence of str, optional
@@ -106,9 +110,9 @@ class UnknownInputEstimator(LinearResidualGenerator):
         self._bd = full.B[:, j]
         self._dd = full.D[:, j]
         ny = len(full.outputs)
-        if self.R is None:
-            if Y is None:
-                raise ParameterError("R is None: pass R or healthy data Y to fit to estimate it")
+        if self.R is None and Y is None:
+            self.R_ = _rated_R("UnknownInputEstimator", plant, full.outputs)
+        elif self.R is None:
             Yv = np.asarray(Y, dtype=float)
             if Yv.ndim != 2 or Yv.shape[1] != ny:
                 raise ParameterError(f"Y must have shape (n, {ny}); found {Yv.shape}")
@@ -146,7 +150,7 @@ class UnknownInputEstimator(LinearResidualGenerator):
         J = np.zeros((1, nu + ny))
         return LinearForm(F, G, H, J, Aa, Ba)
 
-    def _initial_state(
+    def initial_state(
         self, u0: NDArray[np.float64], y0: NDArray[np.float64]
     ) -> NDArray[np.float64]:
         """Rest state and unknown input that best explain the first sample.

@@ -563,7 +563,7 @@ class LuenbergerObserver(LinearResidualGenerator):
         self.poles_ = np.linalg.eigvals(model.A - L @ model.C)
         return observer_form(model, L)
 
-    def _initial_state(
+    def initial_state(
         self, u0: NDArray[np.float64], y0: NDArray[np.float64]
     ) -> NDArray[np.float64]:
         """Start at the model's steady state under the first input ``u0``.

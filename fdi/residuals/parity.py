@@ -374,7 +374,7 @@ class ParitySpace(LinearResidualGenerator):
         return LinearForm(F, G, H, J, F_miss, G_miss)
 
     # ------------------------------------------------------------ signals
-    def _initial_state(
+    def initial_state(
         self, u0: NDArray[np.float64], y0: NDArray[np.float64]
     ) -> NDArray[np.float64]:
         """Register filled with the first sample (plant at rest before t = 0)."""

@@ -406,7 +406,7 @@ class UnknownInputObserver(LinearResidualGenerator):
         return LinearForm(Ff, Gf, Hf, Jf, Fm, Gm)
 
     # ------------------------------------------------------------ signals
-    def _initial_state(
+    def initial_state(
         self, u0: NDArray[np.float64], y0: NDArray[np.float64]
     ) -> NDArray[np.float64]:
         """Equilibrium of the first sample (class Notes): ``[T x; y0 - D u0]``."""
