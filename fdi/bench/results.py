@@ -10,6 +10,13 @@ copies them into ``artefacts.json`` so that the figures and tables need only
 the results folder.  :func:`read_windows` reads the per-window outcomes back,
 keyed by job key, for the tables' bootstrap intervals (the rows of
 ``results.csv`` carry the key to join on).
+
+Units of the metrics: rates and accuracies of the job grid are per test
+window (``false_alarm_rate``: healthy windows decided faulty;
+``missed_detection_rate``: faulty windows decided healthy;
+:func:`fdi.metrics.window_error_rates`); names ending ``_s`` are seconds,
+``_us`` microseconds, ``_windows``/``_records`` counts; the closed-loop
+study's delays are seconds of simulated time.
 """
 
 from __future__ import annotations
