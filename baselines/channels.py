@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from fdi.diagnosis.window import PAPER_CHANNELS
 from fdi.exceptions import ParameterError, ShapeError
 from fdi.plants.dc_motor import PRESETS, DCMotorParams
 
@@ -25,16 +26,8 @@ __all__ = ["DC_MOTOR_CHANNELS", "RESIDUAL_GENERATORS", "check_model_features", "
 
 #: Channels of the DC-motor windows of :func:`fdi.data.window_record`, in order:
 #: the five measured channels, then the known inputs (commanded voltage and the
-#: speed setpoint, 0 in open loop).
-DC_MOTOR_CHANNELS: tuple[str, ...] = (
-    "current",
-    "voltage",
-    "speed",
-    "temperature",
-    "vibration",
-    "voltage_cmd",
-    "setpoint",
-)
+#: speed setpoint, 0 in open loop); the layout of :data:`fdi.diagnosis.PAPER_CHANNELS`.
+DC_MOTOR_CHANNELS: tuple[str, ...] = PAPER_CHANNELS
 
 
 #: Residual generators of :class:`baselines.residual_features.ResidualFeatures`.

@@ -18,7 +18,9 @@ The rules they share (checked for every public estimator by
 record after ``reset()`` gives the batch method's numbers (``residuals``,
 ``decision_function``); a lost measurement (NaN in ``y`` or ``r``) is held
 over, never an error, while a non-finite known input raises
-:class:`~fdi.exceptions.ParameterError`.
+:class:`~fdi.exceptions.ParameterError` wherever the known inputs are read
+(the generators, :class:`~fdi.diagnosis.OnlineDiagnoser`,
+:class:`~fdi.diagnosis.ResidualBank`).
 """
 
 from __future__ import annotations

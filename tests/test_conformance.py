@@ -298,7 +298,7 @@ def _loop_samples(rec: Record) -> tuple[np.ndarray, np.ndarray]:
 
 
 class _MeanProba:
-    """A stand-in learned model for :class:`ProbaDiagnoser`: class 1 when current is high."""
+    """A stand-in streaming model for :class:`ProbaDiagnoser` (class 1 only above 1e9 A)."""
 
     classes_ = np.array([0, 1])
 
@@ -312,7 +312,7 @@ class _MeanProba:
 
 
 class _WindowModel:
-    """A stand-in window classifier for :class:`WindowDiagnoser`."""
+    """A stand-in window classifier for :class:`WindowDiagnoser` (class 1 only above 1e9 A)."""
 
     classes_ = np.array([0, 1])
 
