@@ -16,7 +16,8 @@ The public names are handed on from their modules:
 
 Every name is imported on first access (module ``__getattr__``), so
 ``import baselines`` loads neither scikit-learn nor PyTorch; the harness's
-factories in :mod:`baselines.methods` import only the module they build from.
+factories in :mod:`baselines.methods` reach their class through this face, so
+loading the method registry imports no estimator module.
 This package imports :mod:`fdi`; :mod:`fdi` never imports it.
 """
 

@@ -12,10 +12,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from baselines.knn import KNNClassifier
-from baselines.lstm_fnn import LSTMFNN
-from baselines.patternnet import PatternNet
-from baselines.svm import SVMClassifier
+# The package face imports each estimator's module on first use, so loading the
+# registry (``fdi bench --list``) imports neither scikit-learn nor PyTorch.
+import baselines
 
 __all__ = ["fnn_window", "knn", "lstm_fnn", "patternnet_lm", "patternnet_scg", "svm"]
 
@@ -33,34 +32,34 @@ def _tag(label: str, description: str) -> Callable[[Callable[..., Any]], Callabl
 @_tag("SVM", "RBF support-vector classifier on window features")
 def svm(**params: Any) -> Any:
     """:class:`baselines.svm.SVMClassifier` on window features."""
-    return SVMClassifier(**params)
+    return baselines.SVMClassifier(**params)
 
 
 @_tag("kNN", "k-nearest neighbours on window features")
 def knn(**params: Any) -> Any:
     """:class:`baselines.knn.KNNClassifier` on window features."""
-    return KNNClassifier(**params)
+    return baselines.KNNClassifier(**params)
 
 
 @_tag("PatternNet (LM)", "Shallow FNN, 10 tansig units, trainlm, per-sample 5-channel input")
 def patternnet_lm(**params: Any) -> Any:
     """:class:`baselines.patternnet.PatternNet` as Table 3 configures it (trainlm)."""
-    return PatternNet(**{"trainer": "trainlm", **params})
+    return baselines.PatternNet(**{"trainer": "trainlm", **params})
 
 
 @_tag("PatternNet (SCG)", "Shallow FNN, 10 tansig units, trainscg, per-sample input")
 def patternnet_scg(**params: Any) -> Any:
     """:class:`baselines.patternnet.PatternNet` with patternnet's own default trainer."""
-    return PatternNet(**{"trainer": "trainscg", **params})
+    return baselines.PatternNet(**{"trainer": "trainscg", **params})
 
 
 @_tag("FNN (window features)", "Shallow FNN, trainlm, on window features")
 def fnn_window(**params: Any) -> Any:
     """:class:`baselines.patternnet.PatternNet` on window features (trainlm)."""
-    return PatternNet(**{"trainer": "trainlm", "features": "window", **params})
+    return baselines.PatternNet(**{"trainer": "trainlm", "features": "window", **params})
 
 
 @_tag("LSTM-FNN", "Hybrid LSTM + feed-forward head (the paper's proposed model)")
 def lstm_fnn(**params: Any) -> Any:
     """:class:`baselines.lstm_fnn.LSTMFNN`, the paper's hybrid."""
-    return LSTMFNN(**params)
+    return baselines.LSTMFNN(**params)

@@ -37,16 +37,12 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from fdi import __version__
-from fdi.bench import available_methods, load_suite, run_suite
-from fdi.bench.reproduce import make_figures, reproduce
-from fdi.control import speed_controller
-from fdi.data.record import save_record
-from fdi.datasets.motor import make_dataset
 from fdi.faults import MODES, Fault
-from fdi.plants.dc_motor import DCMotor
-from fdi.plants.three_tank import ThreeTank
-from fdi.plotting import plot_record
-from fdi.simulate import simulate
+
+# Each command imports what it runs inside its handler: the whole stack (numba,
+# python-control, matplotlib, the harness) takes seconds to import, and
+# ``fdi --help`` or a usage error must not wait for it.  These deferred imports
+# point down the layers only (lint-imports checks them like any other).
 
 __all__ = ["main", "parse_fault"]
 
@@ -349,6 +345,7 @@ def _in_output_dir(option: str, path: str | os.PathLike[str], work: Callable[[],
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from fdi.bench.reproduce import reproduce
 
     start = time.perf_counter()
     n_jobs = _n_jobs(args.jobs)
@@ -374,6 +371,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
+    from fdi.bench import available_methods, load_suite, run_suite
 
     if args.list:
         for name, spec in available_methods().items():
@@ -402,6 +400,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_figures(args: argparse.Namespace) -> int:
+    from fdi.bench.reproduce import make_figures
 
     results = Path(args.results)
     dest = Path(args.out) if args.out is not None else results / "figures"
@@ -412,6 +411,12 @@ def _cmd_figures(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    from fdi.control import speed_controller
+    from fdi.data.record import save_record
+    from fdi.plants.dc_motor import DCMotor
+    from fdi.plants.three_tank import ThreeTank
+    from fdi.plotting import plot_record
+    from fdi.simulate import simulate
 
     faults = [parse_fault(text) for text in args.fault]
     controller = None
@@ -472,6 +477,7 @@ def _check_destination(option: str, path: str, suffixes: tuple[str, ...]) -> Non
 
 
 def _cmd_dataset(args: argparse.Namespace) -> int:
+    from fdi.datasets.motor import make_dataset
 
     if args.noiseless and args.snr_db is not None:
         raise ValueError("--noiseless and --snr-db exclude each other")

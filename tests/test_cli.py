@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 
 import fdi
-import fdi.cli
 import fdi.datasets.motor
 from fdi.cli import main, parse_fault
 from fdi.data.dataset import Dataset
@@ -586,7 +585,7 @@ def dataset_run(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
 
     stdout, stderr = io.StringIO(), io.StringIO()
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(fdi.cli, "make_dataset", capture)
+        mp.setattr(fdi.datasets.motor, "make_dataset", capture)
         with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
             rc = main(["dataset", "--preset", "limit", "--out", str(out)])
     assert len(made) == 1
@@ -610,7 +609,7 @@ def fake_make_dataset(
         calls.append({"preset": preset, **kwargs})
         return dataset_run["dataset"]
 
-    monkeypatch.setattr(fdi.cli, "make_dataset", fake)
+    monkeypatch.setattr(fdi.datasets.motor, "make_dataset", fake)
     return calls
 
 
@@ -754,9 +753,20 @@ def test_dataset_interrupt(
     def interrupted(*args: Any, **kwargs: Any) -> Dataset:
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(fdi.cli, "make_dataset", interrupted)
+    monkeypatch.setattr(fdi.datasets.motor, "make_dataset", interrupted)
     out = tmp_path / "o"
     rc, _, err = _run(["dataset", "--preset", "limit", "--out", str(out), "--quiet"], capsys)
     assert rc == 130
     assert err.strip() == "fdi dataset: interrupted; no partial output was left"
     assert not out.exists()
+
+
+def test_import_of_the_command_line_loads_no_heavy_stack() -> None:
+    """``fdi --help`` and usage errors must not wait for numba, python-control or matplotlib."""
+    code = (
+        "import sys, fdi.cli; "
+        "heavy = sorted(m for m in ('numba', 'control', 'matplotlib', 'fdi.bench') "
+        "if m in sys.modules); "
+        "assert not heavy, heavy"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)

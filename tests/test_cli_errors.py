@@ -153,7 +153,7 @@ def test_os_error_while_writing_names_the_path(
     def fail(results: Any, dest: Any) -> Any:
         raise PermissionError(13, "Permission denied", str(target))
 
-    monkeypatch.setattr(fdi.cli, "make_figures", fail)
+    monkeypatch.setattr(fdi.bench.reproduce, "make_figures", fail)
     (tmp_path / "res").mkdir()
     assert main(["figures", str(tmp_path / "res")]) == 1
     line = _one_line(capsys.readouterr().err, "figures")
@@ -169,7 +169,7 @@ def test_figures_parameter_error_is_one_line(
     def truncated(results: Any, dest: Any) -> Any:
         raise ParameterError("results.csv in 'res' is truncated\n(line 7 of 12)")
 
-    monkeypatch.setattr(fdi.cli, "make_figures", truncated)
+    monkeypatch.setattr(fdi.bench.reproduce, "make_figures", truncated)
     (tmp_path / "res").mkdir()
     assert main(["figures", str(tmp_path / "res")]) == 2
     line = _one_line(capsys.readouterr().err, "figures")

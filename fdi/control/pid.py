@@ -208,12 +208,12 @@ class PIDController:
         """Return the gains and state of the plain PI(D) recursion, or None.
 
         A simulator that runs the recursion of :meth:`update` as compiled code
-        (:meth:`fdi.plants.DCMotor.simulate_closed`) reads the parameters
+        (:meth:`fdi.plants.DCMotor.run`) reads the parameters
         ``(kp, ki, kd, 1/fs, u_min, u_max, n_filter, tracking_time)`` and the
         state ``(integral_, derivative_, y_prev_ or NaN, u_)``, then hands the
         final state back through :meth:`load_compiled_state`.  None when the
         recursion is not the plain one: a subclass (which may override
-        :meth:`update`) or a held integrator (:meth:`hold`).
+        :meth:`update`) or a held integrator (:meth:`hold_integral`).
         """
         if type(self) is not PIDController or self.hold_band_ is not None:
             return None
