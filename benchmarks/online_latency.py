@@ -5,7 +5,14 @@
    each and isolation from the alarm pattern: median and p99 per sample,
    measured with ``perf_counter_ns`` in a warm process, side by side with
    filterpy's ``KalmanFilter.predict()`` + ``update()`` alone on the same data.
-2. Batch residuals of the Luenberger observer over a 10^6-sample record,
+2. The public streaming steps on the same data (NumPy rows ``U[k]``,
+   ``Y[k]``, as filterpy gets them): ``LuenbergerObserver.update`` and
+   ``KalmanResidual.update`` alone, against filterpy, and the chain a user
+   writes by hand (each generator's ``update`` then its CUSUM's ``update``),
+   against the fused ``OnlineDiagnoser.update`` given the same rows and the
+   lists of item 1.  The floor of the Python call overhead (an empty method
+   with two arguments) is printed alongside.
+3. Batch residuals of the Luenberger observer over a 10^6-sample record,
    side by side with ``control.forced_response`` on the same error system
    (``x+ = F x + G [u; y]``, ``r = H x + J [u; y]``).
 
@@ -20,6 +27,7 @@ import argparse
 import os
 import platform
 import time
+from typing import Any
 
 import control
 import numpy as np
@@ -39,6 +47,107 @@ FS = 2000.0
 def _percentiles(ns: list[int]) -> tuple[float, float]:
     a = np.asarray(ns, dtype=float) / 1e3
     return float(np.median(a)), float(np.percentile(a, 99))
+
+
+class _Empty:
+    def update(self, u: object, y: object) -> None:
+        """Do nothing: the cost of a Python method call with two arguments."""
+
+
+def _time_calls(f: Any, *columns: Any) -> list[int]:
+    """Time ``f(*row)`` for every row of ``columns`` (nanoseconds per call)."""
+    clock = time.perf_counter_ns
+    out: list[int] = []
+    for args in zip(*columns, strict=True):
+        t0 = clock()
+        f(*args)
+        out.append(clock() - t0)
+    return out
+
+
+def _streaming_steps(
+    gens: list[Any],
+    dets: list[Any],
+    online: OnlineDiagnoser,
+    Ua: np.ndarray,
+    Ya: np.ndarray,
+    med_k: float,
+    med_d: float,
+    alarms: int,
+) -> None:
+    """Time the public ``update`` steps against filterpy and the fused step."""
+    U_rows, Y_rows = list(Ua), list(Ya)  # float64 row views, as filterpy gets them
+    names = ("LuenbergerObserver", "KalmanResidual")
+    for name, g in zip(names, gens, strict=True):
+        g.reset()
+        _time_calls(g.update, U_rows[:2000], Y_rows[:2000])  # warm up
+        g.reset()
+        med, p99 = _percentiles(_time_calls(g.update, U_rows, Y_rows))
+        print(f"{name}.update: median {med:.2f} us, p99 {p99:.2f} us")
+        print(f"ratio filterpy / {name}.update: {med_k / med:.1f}x")
+    g1, g2 = gens
+    d1, d2 = dets
+
+    def chain(u: np.ndarray, y: np.ndarray) -> None:
+        d1.update(g1.update(u, y))
+        d2.update(g2.update(u, y))
+
+    def chain_alarms() -> int:
+        for o in (g1, g2, d1, d2):
+            o.reset()
+        n = 0
+        for u, y in zip(U_rows, Y_rows, strict=True):
+            d1.update(g1.update(u, y))
+            d2.update(g2.update(u, y))
+            n += bool(d1.alarm_ or d2.alarm_)
+        return n
+
+    n_chain = chain_alarms()  # also the warm-up
+    for o in (g1, g2, d1, d2):
+        o.reset()
+    clock = time.perf_counter_ns
+    t_chain: list[int] = []
+    for u, y in zip(U_rows, Y_rows, strict=True):
+        t0 = clock()
+        d1.update(g1.update(u, y))
+        d2.update(g2.update(u, y))
+        t_chain.append(clock() - t0)
+    med_c, p99_c = _percentiles(t_chain)
+    online.reset()
+    _time_calls(online.update, U_rows[:2000], Y_rows[:2000])
+    online.reset()
+    med_a, p99_a = _percentiles(_time_calls(online.update, U_rows, Y_rows))
+    print(
+        "chain by hand (LuenbergerObserver.update -> CUSUM.update, KalmanResidual.update -> "
+        f"CUSUM.update): median {med_c:.2f} us, p99 {p99_c:.2f} us per sample "
+        f"({n_chain} samples with an alarm; diagnoser {alarms})"
+    )
+    print(
+        f"OnlineDiagnoser.update on the same NumPy rows: median {med_a:.2f} us, p99 {p99_a:.2f} us"
+    )
+    print(f"chain / fused (NumPy rows both): {med_c / med_a:.2f}x")
+    print(f"chain / fused (fused given lists, its fastest input): {med_c / med_d:.2f}x")
+    # What part of the chain is Python's own call overhead (4 calls per sample).
+    e = _Empty()
+    d1.reset()
+    med_e, _ = _percentiles(_time_calls(e.update, U_rows, Y_rows))
+    r_rows = [g1.update(u, y) for u, y in zip(U_rows, Y_rows, strict=True)]
+    med_d1, _ = _percentiles(_time_calls(d1.update, r_rows))
+    # The compiled steps behind the two public updates, called bare (no checks, no copy).
+    from fdi.decision import cusum as cusum_module
+    from fdi.residuals import _lti
+
+    g1.reset()
+    g1.update(U_rows[0], Y_rows[0])  # started: the bare step below runs the filter
+    buf_g, buf_d = g1._stream, d1._fast
+    med_kg, _ = _percentiles(_time_calls(lambda u, y: _lti.STEP_ANY(buf_g, u, y), U_rows, Y_rows))
+    med_kd, _ = _percentiles(_time_calls(lambda r: cusum_module._STEP_ANY(buf_d, r), r_rows))
+    print(
+        f"floor: an empty Python method call costs {med_e:.2f} us (timer included); "
+        f"the bare compiled generator step {med_kg:.2f} us, CUSUM step {med_kd:.2f} us; "
+        f"CUSUM.update alone {med_d1:.2f} us; the chain makes 4 such calls per sample, "
+        "the fused diagnoser 1"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -119,6 +228,7 @@ def main(argv: list[str] | None = None) -> int:
         f"p99 {p99_k:.2f} us"
     )
     print(f"ratio filterpy / diagnoser (median): {med_k / med_d:.1f}x")
+    _streaming_steps(gens, dets, online, Ua, Ya, med_k, med_d, alarms)
 
     # Batch residual throughput against python-control on the same error system.
     obs = gens[0]

@@ -23,6 +23,8 @@ gives the vectorised batch path (cumulative sums and a running minimum).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 from sklearn.utils.validation import check_is_fitted
@@ -67,18 +69,121 @@ def lindley(X: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 class _CusumState:
-    def __init__(self, n: int, drift: float, restart_at: float = np.inf) -> None:
+    """Streaming state of the two-sided CUSUM: one packed buffer.
+
+    ``buf = [n, standardise, drift, restart_at, loc (n), scale (n), g (2 n)]``
+    with ``g`` all :math:`g^+` then all :math:`g^-`; ``standardise`` is 1.0
+    when ``loc`` and ``scale`` apply (``scale="fit"``), else 0.0.  The
+    compiled step (:func:`_stream_step`) and :meth:`update` run on the same
+    buffer and give the same numbers.
+    """
+
+    def __init__(
+        self,
+        n: int,
+        drift: float,
+        restart_at: float = np.inf,
+        loc: NDArray[np.float64] | None = None,
+        scale: NDArray[np.float64] | None = None,
+    ) -> None:
         self.drift = drift
         self.restart_at = restart_at
-        self.g = np.zeros(2 * n)
+        fit = loc is not None and scale is not None
+        self.buf = np.concatenate(
+            [
+                [float(n), 1.0 if fit else 0.0, drift, restart_at],
+                np.zeros(n) if loc is None else np.asarray(loc, dtype=float),
+                np.ones(n) if scale is None else np.asarray(scale, dtype=float),
+                np.zeros(2 * n),
+            ]
+        )
+
+    @property
+    def g(self) -> NDArray[np.float64]:
+        """The statistics (a view of the buffer)."""
+        n = int(self.buf[0])
+        return self.buf[4 + 2 * n :]
 
     def update(self, z: NDArray[np.float64]) -> float:
+        g = self.g
         x = np.concatenate([z - self.drift, -z - self.drift])
-        self.g = np.maximum(0.0, self.g + x)
-        s = float(self.g.max())
+        np.maximum(0.0, g + x, out=g)
+        s = float(g.max())
         if s > self.restart_at:
-            self.g[:] = 0.0
+            g[:] = 0.0
         return s
+
+
+_STEP: Any = None
+#: The step for any 1-D float64 ``r``, without type dispatch: call it with such arrays only.
+_STEP_ANY: Any = None
+_NDARRAY = np.ndarray
+_F64 = np.dtype(np.float64)
+
+
+def _stream_step() -> Any:
+    r"""Return the compiled streaming step on a :class:`_CusumState` buffer (numba, once).
+
+    ``step(buf, r) -> float`` takes a float64 vector ``r`` of any stride,
+    writeable or not (any other type raises ``TypeError``, which costs tens
+    of microseconds: check the type first; ``_STEP_ANY`` is the same step
+    without the type check) and returns the new score
+    (:math:`\ge 0`), ``-2.0`` when the score holds (a NaN in ``r``, a lost
+    sample, or a non-finite statistic) or ``-1.0``, changing nothing, for an
+    ``r`` of another length or with an inf (refused by the checked path).
+    The arithmetic is that of :meth:`Standardizer.update` then
+    :meth:`_CusumState.update`.
+    """
+    global _STEP
+    if _STEP is None:
+        import numba
+
+        vec = numba.types.Array(numba.float64, 1, "C")
+        any_ = numba.types.Array(numba.float64, 1, "A")
+        ro = numba.types.Array(numba.float64, 1, "A", readonly=True)
+        sigs = [numba.float64(vec, any_), numba.float64(vec, ro)]
+
+        @numba.njit(sigs, cache=True)
+        def step(buf, r):  # type: ignore[no-untyped-def]
+            n = int(buf[0])
+            if r.shape[0] != n:
+                return -1.0
+            for i in range(n):
+                if r[i] == np.inf or r[i] == -np.inf:
+                    return -1.0
+            for i in range(n):
+                if r[i] != r[i]:
+                    return -2.0
+            fit = buf[1] != 0.0
+            drift = buf[2]
+            o_g = 4 + 2 * n
+            for i in range(n):
+                z = (r[i] - buf[4 + i]) / buf[4 + n + i] if fit else r[i]
+                gp = buf[o_g + i] + (z - drift)
+                gm = buf[o_g + n + i] + (-z - drift)
+                # np.maximum(0.0, x): NaN propagates.
+                buf[o_g + i] = gp if (gp > 0.0 or gp != gp) else 0.0
+                buf[o_g + n + i] = gm if (gm > 0.0 or gm != gm) else 0.0
+            s = buf[o_g]
+            for i in range(1, 2 * n):
+                v = buf[o_g + i]
+                if v != v or v > s:  # np.max: NaN propagates
+                    s = v
+            if s > buf[3]:
+                for i in range(2 * n):
+                    buf[o_g + i] = 0.0
+            if s - s != 0.0:  # NaN or inf: the score holds
+                return -2.0
+            return s
+
+        global _STEP_ANY
+        overloads: Any = step.overloads
+        try:  # the compiled function itself, without type dispatch (see CUSUM.update)
+            _STEP_ANY = overloads[sigs[1].args].entry_point
+        except (AttributeError, KeyError):  # pragma: no cover - another numba layout
+            _STEP_ANY = step
+        _STEP = step
+    return _STEP
 
 
 def _restarted(Z: NDArray[np.float64], drift: float, h: float) -> NDArray[np.float64]:
@@ -242,9 +347,11 @@ class CUSUM(Detector):
     def statistics_(self) -> NDArray[np.float64]:
         r"""The statistics :math:`g^+_i, g^-_i` of every channel after the last ``update``.
 
-        Interleaved per channel (``[g^+_0, g^-_0, g^+_1, ...]``), a view of the
-        streaming state: copy it to keep it.  The sample at which an entry
-        was last 0 is the CUSUM estimate of the change time (Page 1954).
+        Every :math:`g^+` then every :math:`g^-`
+        (``[g^+_0, ..., g^+_{n-1}, g^-_0, ..., g^-_{n-1}]``), a view of the
+        streaming state that later updates change: copy it to keep it.  The
+        sample at which an entry was last 0 is the CUSUM estimate of the
+        change time (Page 1954).
         """
         check_is_fitted(self, "threshold_")
         state = self._state
@@ -253,4 +360,79 @@ class CUSUM(Detector):
 
     def _new_state(self) -> StatisticState:
         h = self.threshold_ if self.restart else np.inf
-        return _CusumState(self.n_residuals_, self._drift(), h)
+        sc = self.scaler_
+        fit = self.scale == "fit"
+        return _CusumState(
+            self.n_residuals_,
+            self._drift(),
+            h,
+            loc=sc.loc_ if fit else None,
+            scale=sc.scale_ if fit else None,
+        )
+
+    #: The buffer of the streaming state when :meth:`update` may run the compiled
+    #: step (``scale="fit"`` or ``"none"``), else None.
+    _fast: NDArray[np.float64] | None = None
+
+    def reset(self) -> CUSUM:
+        """Clear the streaming state (start of a new record).
+
+        Returns
+        -------
+        CUSUM
+            ``self``.
+        """
+        super().reset()
+        state = self._state
+        assert isinstance(state, _CusumState)
+        if self.scale in ("fit", "none"):
+            _stream_step()  # compiled (or loaded from numba's cache) once per process
+            self._fast = state.buf
+        else:
+            self._fast = None
+        return self
+
+    def update(self, r: Any) -> float:
+        """Process one residual sample; return its score and set ``alarm_``.
+
+        Parameters
+        ----------
+        r : array_like, shape (n_residuals,)
+            One residual sample (NaN: a lost sample, which repeats the last score).
+
+        Returns
+        -------
+        float
+            The score (also in ``score_``); ``alarm_`` is ``int(score > threshold_)``.
+
+        Notes
+        -----
+        With ``scale="fit"`` or ``"none"`` a 1-D float64 NumPy array ``r``
+        goes straight to the compiled step
+        (:func:`_stream_step`); any other input takes the checked path of
+        :meth:`Detector.update`, which converts or raises.  Both run on the
+        same state and give the same numbers.
+        """
+        buf = self._fast
+        # _STEP_ANY checks no type: it gets a 1-D float64 array only.  The identity
+        # test settles the usual dtype object; an equal one (unpickled data) is compared.
+        if (
+            buf is not None
+            and type(r) is _NDARRAY
+            and r.ndim == 1
+            and ((dr := r.dtype) is _F64 or dr == _F64)
+        ):
+            try:
+                s = _STEP_ANY(buf, r)
+            except TypeError:  # the kernel not loaded yet (a detector unpickled)
+                _stream_step()
+                s = -1.0
+            if s >= 0.0:
+                self.score_ = s
+                self.alarm_ = 1 if s > self.threshold_ else 0
+                return s
+            if s == -2.0:
+                s = self.score_
+                self.alarm_ = 1 if s > self.threshold_ else 0
+                return s
+        return super().update(r)

@@ -13,15 +13,21 @@ axis (C).  The free response :math:`H F^k x_0` comes from the eigen
 decomposition of ``F``.  This is exact in exact arithmetic and accurate for
 the low-order, stable models of residual generators (``nx <= 8``); larger or
 defective ``F`` fall back to a plain loop.
+
+:func:`pack_stream` and :func:`stream_step` are the streaming counterpart:
+one step of the same system (and of its predict-only variant for a lost
+sample) in a compiled kernel whose only state is one packed buffer.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 import scipy.signal
 from numpy.typing import NDArray
 
-__all__ = ["lti_response"]
+__all__ = ["STEP_ANY", "STREAM_HEADER", "lti_response", "pack_stream", "stream_step"]
 
 _MAX_ORDER = 8
 _COND_MAX = 1e8
@@ -196,3 +202,163 @@ def lti_response(
     for idx in blocks:
         Z += _block_response(F[np.ix_(idx, idx)], G[idx], H[:, idx], zero_j, W, x0[idx])
     return np.asarray(Z, dtype=float)
+
+
+# ------------------------------------------------------------------ streaming
+#: Entries before the filter state in a :func:`pack_stream` buffer:
+#: ``[n_states, n_inputs, n_outputs, n_residuals, started]``.
+STREAM_HEADER = 5
+
+_STEP: Any = None
+#: The step of :func:`stream_step` for any 1-D float64 ``u`` and ``y`` (writeable or
+#: not, any stride), without type dispatch: call it only with such arrays.
+STEP_ANY: Any = None
+
+
+def pack_stream(
+    F: NDArray[np.float64],
+    G: NDArray[np.float64],
+    H: NDArray[np.float64],
+    J: NDArray[np.float64],
+    F_miss: NDArray[np.float64],
+    G_miss: NDArray[np.float64],
+    n_inputs: int,
+) -> NDArray[np.float64]:
+    """Return the buffer :func:`stream_step` runs on, not started (state zero).
+
+    Layout: the header (:data:`STREAM_HEADER` entries), the state ``xi``
+    ``(nx,)``, the residual ``r`` ``(nz,)``, a scratch state ``(nx,)``, then
+    ``F, G, H, J, F_miss, G_miss`` row by row.
+
+    Parameters
+    ----------
+    F, G, H, J : ndarray
+        Shapes ``(nx, nx)``, ``(nx, nu + ny)``, ``(nz, nx)``, ``(nz, nu + ny)``.
+    F_miss, G_miss : ndarray
+        Shapes ``(nx, nx)`` and ``(nx, nu)``: the step of a lost sample.
+    n_inputs : int
+        ``nu``, the number of known inputs (the first columns of ``G`` and ``J``).
+
+    Returns
+    -------
+    ndarray of shape (n_buffer,)
+        The packed buffer (float64, C-contiguous).
+    """
+    nx, nz = F.shape[0], H.shape[0]
+    ny = G.shape[1] - n_inputs
+    head = np.array([nx, n_inputs, ny, nz, 0.0])
+    parts = [head, np.zeros(nx), np.zeros(nz), np.zeros(nx)]
+    parts += [np.ascontiguousarray(a, dtype=float).ravel() for a in (F, G, H, J, F_miss, G_miss)]
+    return np.concatenate(parts)
+
+
+def stream_step() -> Any:
+    """Return the compiled step on a :func:`pack_stream` buffer (numba, compiled once).
+
+    ``step(buf, u, y) -> int`` takes float64 vectors ``u`` and ``y`` of any
+    stride, both writeable or both read-only (any other argument type raises
+    ``TypeError``, which costs tens of microseconds; :data:`STEP_ANY` is the
+    same step for any mix, without the type check) and returns
+
+    * ``0``: a step with ``y``: ``r = H xi + J w``, ``xi <- F xi + G w``, ``w = [u; y]``;
+    * ``1``: a lost sample (a NaN or inf in ``y``): ``r`` = NaN,
+      ``xi <- F_miss xi + G_miss u``;
+    * ``-1``: a NaN or inf in ``u``; ``-2``: ``u`` or ``y`` of another length;
+      ``-3``: the buffer is not started.  Nothing changes for these.
+
+    Each matrix-vector product is a plain sum over the columns, in order
+    (the result may differ from NumPy's ``@`` in the last bits); ``r`` is
+    left in the buffer after the state.
+    """
+    global _STEP
+    if _STEP is None:
+        import numba
+
+        vec = numba.types.Array(numba.float64, 1, "C")
+        any_ = numba.types.Array(numba.float64, 1, "A")
+        ro = numba.types.Array(numba.float64, 1, "A", readonly=True)
+        sigs = [numba.int64(vec, any_, any_), numba.int64(vec, ro, ro)]
+
+        @numba.njit(sigs, cache=True)
+        def step(buf, u, y):  # type: ignore[no-untyped-def]
+            nx = int(buf[0])
+            nu = int(buf[1])
+            ny = int(buf[2])
+            nz = int(buf[3])
+            if u.shape[0] != nu or y.shape[0] != ny:
+                return -2
+            if buf[4] == 0.0:
+                return -3
+            for k in range(nu):
+                if u[k] - u[k] != 0.0:  # NaN or +-inf
+                    return -1
+            nw = nu + ny
+            o_x = 5
+            o_r = o_x + nx
+            o_n = o_r + nz
+            o_f = o_n + nx
+            o_g = o_f + nx * nx
+            o_h = o_g + nx * nw
+            o_j = o_h + nz * nx
+            o_fm = o_j + nz * nw
+            o_gm = o_fm + nx * nx
+            lost = False
+            for k in range(ny):
+                if y[k] - y[k] != 0.0:
+                    lost = True
+            if lost:
+                for i in range(nx):
+                    a = 0.0
+                    for k in range(nx):
+                        a += buf[o_fm + i * nx + k] * buf[o_x + k]
+                    b = 0.0
+                    for k in range(nu):
+                        b += buf[o_gm + i * nu + k] * u[k]
+                    buf[o_n + i] = a + b
+                for i in range(nz):
+                    buf[o_r + i] = np.nan
+                code = 1
+            else:
+                for i in range(nz):
+                    a = 0.0
+                    for k in range(nx):
+                        a += buf[o_h + i * nx + k] * buf[o_x + k]
+                    b = 0.0
+                    for k in range(nu):
+                        b += buf[o_j + i * nw + k] * u[k]
+                    for k in range(ny):
+                        b += buf[o_j + i * nw + nu + k] * y[k]
+                    buf[o_r + i] = a + b
+                for i in range(nx):
+                    a = 0.0
+                    for k in range(nx):
+                        a += buf[o_f + i * nx + k] * buf[o_x + k]
+                    b = 0.0
+                    for k in range(nu):
+                        b += buf[o_g + i * nw + k] * u[k]
+                    for k in range(ny):
+                        b += buf[o_g + i * nw + nu + k] * y[k]
+                    buf[o_n + i] = a + b
+                code = 0
+            for i in range(nx):
+                buf[o_x + i] = buf[o_n + i]
+            return code
+
+        global STEP_ANY
+        STEP_ANY = _entry_point(step, sigs[1].args)
+        _STEP = step
+    return _STEP
+
+
+def _entry_point(dispatcher: Any, args: tuple[Any, ...]) -> Any:
+    """Return the compiled function of one signature, called without type dispatch.
+
+    It skips the dispatcher's type matching (about a third of the cost of a
+    call) and so checks nothing: its caller must pass exactly the types of
+    ``args`` (for an array: an ``np.ndarray`` of that dtype and ``ndim``).
+    Falls back to the dispatcher itself if numba keeps no such entry.
+    """
+    try:
+        return dispatcher.overloads[args].entry_point
+    except (AttributeError, KeyError):  # pragma: no cover - another numba layout
+        return dispatcher

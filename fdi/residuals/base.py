@@ -27,9 +27,25 @@ from sklearn.base import BaseEstimator
 
 from fdi.data.record import Record
 from fdi.exceptions import ParameterError, ShapeError
-from fdi.residuals._lti import lti_response
+from fdi.residuals import _lti
+from fdi.residuals._lti import STREAM_HEADER, lti_response, pack_stream, stream_step
 
 __all__ = ["DiscreteModel", "ResidualGenerator", "discrete_model", "record_signals"]
+
+_NDARRAY = np.ndarray
+_F64 = np.dtype(np.float64)
+_COPY = np.ndarray.copy  # called unbound: no bound method made per call
+#: :data:`fdi.residuals._lti.STEP_ANY` once :func:`_load_step` has run (a global here
+#: saves an attribute lookup per step).
+_STEP_ANY: Any = None
+
+
+def _load_step() -> None:
+    """Compile (or load from numba's cache) the streaming step, once per process."""
+    global _STEP_ANY
+    if _STEP_ANY is None:
+        stream_step()
+        _STEP_ANY = _lti.STEP_ANY
 
 
 class DiscreteModel:
@@ -357,6 +373,7 @@ class LinearResidualGenerator(ResidualGenerator):
         self.form_ = self._design(self.model_)
         self._xi: NDArray[np.float64] | None = None
         self._x0: NDArray[np.float64] | None = None
+        self._stream = None
 
     def residuals(self, U: Any, Y: Any) -> NDArray[np.float64]:
         """Residuals of a whole record, ``(n_samples, n_residuals)`` (vectorised)."""
@@ -370,6 +387,44 @@ class LinearResidualGenerator(ResidualGenerator):
         self.reset(xi0)
         return np.array([self.update(u, y) for u, y in zip(U, Y, strict=True)])
 
+    #: The streaming buffer of :func:`fdi.residuals._lti.pack_stream` (filter state,
+    #: last residual, matrices of ``form_``), or None before the first ``reset``
+    #: or ``update`` and for a generator whose step is not ``form_`` (see
+    #: :meth:`_streams_form`).
+    _stream: NDArray[np.float64] | None = None
+
+    def _streams_form(self) -> bool:
+        """Whether :meth:`update` is the step of ``form_`` (the compiled kernel)."""
+        return True
+
+    def _new_stream(self) -> None:
+        """Pack ``form_`` into a fresh streaming buffer, started at ``_xi`` if it is set."""
+        if not self._streams_form():
+            self._stream = None
+            return
+        _load_step()
+        f = self.form_
+        buf = pack_stream(f.F, f.G, f.H, f.J, f.F_miss, f.G_miss, len(self.model_.inputs))
+        self._stream = buf
+        nx, nr = f.F.shape[0], f.H.shape[0]
+        self._r = buf[STREAM_HEADER + nx : STREAM_HEADER + nx + nr]
+        xi = self._xi
+        if xi is not None and xi.shape == (nx,):
+            buf[STREAM_HEADER : STREAM_HEADER + nx] = xi
+            buf[4] = 1.0
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Restore a pickled or copied generator; its streaming buffer is its own."""
+        super().__setstate__(state)
+        buf = self.__dict__.get("_stream")
+        if buf is not None:
+            # A new buffer (np.empty: the usual float64 dtype object, not the unpickled one).
+            self._stream = new = np.empty(len(buf))
+            new[:] = buf
+            buf = new
+            nx, nr = int(buf[0]), int(buf[3])
+            self._r = buf[STREAM_HEADER + nx : STREAM_HEADER + nx + nr]
+
     def reset(self, x0: Any = None) -> LinearResidualGenerator:
         """Clear the streaming state.
 
@@ -379,28 +434,78 @@ class LinearResidualGenerator(ResidualGenerator):
         self._check_fitted()
         self._xi = None if x0 is None else np.asarray(x0, dtype=float).reshape(-1).copy()
         self.missing_ = False
+        self._new_stream()
         return self
 
     def update(self, u: Any, y: Any) -> NDArray[np.float64]:
         """Run one step; return the residual ``(n_residuals,)``.
 
-        A lost sample (NaN or inf in ``y``) gives a NaN residual, sets ``missing_`` and
-        propagates the internal state by prediction only.
+        Parameters
+        ----------
+        u : array_like of shape (n_inputs,)
+            Known inputs of this sample, finite: a NaN or inf raises
+            :class:`~fdi.exceptions.ParameterError` before any state changes.
+        y : array_like of shape (n_outputs,)
+            Measurements of this sample.  A lost sample (NaN or inf in ``y``)
+            gives a NaN residual, sets ``missing_`` and propagates the internal
+            state by prediction only.
+
+        Returns
+        -------
+        ndarray of shape (n_residuals,)
+            A new array.
+
+        Notes
+        -----
+        1-D float64 NumPy arrays ``u`` and ``y`` go straight to the
+        compiled step (:func:`fdi.residuals._lti.stream_step`) on the buffer
+        packed by :meth:`reset`; the first sample and any other input take
+        the checked path (:meth:`_checked_update`), which converts or raises.
+        Both give the numbers of :meth:`residuals`.
         """
+        buf = self._stream
+        # _STEP_ANY checks no type: it gets 1-D float64 arrays only.  The identity
+        # test settles the usual dtype object; an equal one (unpickled data) is compared.
+        if (
+            buf is not None
+            and type(u) is _NDARRAY is type(y)
+            and u.ndim == 1 == y.ndim
+            and ((du := u.dtype) is _F64 or du == _F64)
+            and ((dy := y.dtype) is _F64 or dy == _F64)
+        ):
+            try:
+                code = _STEP_ANY(buf, u, y)
+            except TypeError:  # the kernel not loaded yet (a generator unpickled)
+                code = -4
+            if code == 0:
+                self.missing_ = False
+                return _COPY(self._r)
+            if code == 1:
+                self.missing_ = True
+                return _COPY(self._r)
+        return self._checked_update(u, y)
+
+    def _checked_update(self, u: Any, y: Any) -> NDArray[np.float64]:
+        """Run one step with every input rule checked (first sample, any input type)."""
         self._check_fitted()
         u, y = self._check_sample(u, y)
-        f = self.form_
-        if getattr(self, "_xi", None) is None:
-            self._xi = self.initial_state(u, y)
-        xi = self._xi
-        assert xi is not None
-        if np.all(np.isfinite(y)):
-            w = np.concatenate([u, y])
-            r = f.H @ xi + f.J @ w
-            self._xi = f.F @ xi + f.G @ w
-            self.missing_ = False
-        else:
-            r = np.full(f.H.shape[0], np.nan)
-            self._xi = f.F_miss @ xi + f.G_miss @ u
-            self.missing_ = True
-        return np.asarray(r, dtype=float)
+        buf = self._stream
+        if buf is None:  # update after fit without reset
+            self._new_stream()
+            buf = self._stream
+            assert buf is not None
+        if buf[4] == 0.0:
+            xi = self._xi if self._xi is not None else self.initial_state(u, y)
+            nx = self.form_.F.shape[0]
+            if xi.shape != (nx,):
+                raise ShapeError(
+                    f"Incompatible dimensions of x0; expected ({nx},) but found {xi.shape}"
+                )
+            buf[STREAM_HEADER : STREAM_HEADER + nx] = xi
+            buf[4] = 1.0
+        _load_step()
+        # Writeable C-contiguous copies: the types of a signature whatever numba version.
+        code = _STEP_ANY(buf, np.array(u), np.array(y))
+        assert code in (0, 1)
+        self.missing_ = code == 1
+        return _COPY(self._r)

@@ -560,12 +560,19 @@ class KalmanResidual(LinearResidualGenerator):
             )
         self._P = self.P_.copy() if self.steady_state else self.P0_.copy()
         self._done = bool(self.steady_state)
-        self.P_k_ = self._P.copy()
-        self.S_k_ = self.S_.copy() if self.steady_state else self._gain(self._P)[0]
+        if self.steady_state:  # constant: the covariances of every step
+            self.P_k_, self.S_k_ = self.P_, self.S_
+        else:
+            self.P_k_ = self._P.copy()
+            self.S_k_ = self._gain(self._P)[0]
         return self
 
-    def update(self, u: Any, y: Any) -> Array:
-        """Run one filter step; return the residual ``(n_outputs,)``.
+    def _streams_form(self) -> bool:
+        """Return True for the steady filter (it steps on ``form_``), else False."""
+        return bool(self.steady_state)
+
+    def _checked_update(self, u: Any, y: Any) -> Array:
+        """Run one filter step with every input rule checked; return the residual.
 
         Parameters
         ----------
@@ -578,13 +585,13 @@ class KalmanResidual(LinearResidualGenerator):
         Returns
         -------
         ndarray of shape (n_outputs,)
-            The innovation (whitened if ``whiten``).
+            The innovation (whitened if ``whiten``).  The steady filter runs
+            the compiled step of ``form_`` (as :meth:`update` does for any
+            input it accepts; ``S_k_`` and ``P_k_`` stay ``S_`` and ``P_``);
+            the time-varying one the filter of the module docstring.
         """
         if self.steady_state:
-            r = super().update(u, y)
-            self.S_k_ = self.S_
-            self.P_k_ = self.P_
-            return r
+            return super()._checked_update(u, y)
         self._check_fitted()
         u, y = self._check_sample(u, y)
         if getattr(self, "_xi", None) is None:
