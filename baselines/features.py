@@ -225,6 +225,46 @@ def _corr(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]
     return out
 
 
+def _channel_block(W: NDArray[np.float64], fs: float, n_bands: int) -> NDArray[np.float64]:
+    """Per-channel features of filled windows, ``(n, c, 8 + n_bands)`` in :data:`FEATURES` order.
+
+    ``W`` is ``(n, L, c)``, already filled (missing-sample rule); the last
+    axis of the result holds mean, RMS, standard deviation, peak, crest
+    factor, skewness, excess kurtosis, the ``n_bands`` band energies and the
+    dominant frequency (:class:`WindowFeatures`).
+    """
+    mean = W.mean(axis=1)
+    rms = np.sqrt((W**2).mean(axis=1))
+    std = W.std(axis=1)
+    peak = np.abs(W).max(axis=1)
+    crest = peak / np.maximum(rms, 1e-300)
+    # Standardised moments (biased, as scipy.stats.skew/kurtosis), 0 for a
+    # constant channel where they are undefined.
+    flat = _flat(std, mean)
+    Z = (W - mean[:, None, :]) / np.where(flat, 1.0, std)[:, None, :]
+    sk = np.where(flat, 0.0, (Z**3).mean(axis=1))
+    ku = np.where(flat, 0.0, (Z**4).mean(axis=1) - 3.0)
+    spec = np.abs(np.fft.rfft(W - mean[:, None, :], axis=1)) ** 2  # (n, F, c)
+    freqs = np.fft.rfftfreq(W.shape[1], 1.0 / fs)
+    band = _band_index(freqs, fs, n_bands)
+    total = np.maximum(spec.sum(axis=1), 1e-300)
+    energies = np.stack(
+        [spec[:, band == b, :].sum(axis=1) / total for b in range(n_bands)], axis=2
+    )  # (n, c, bands)
+    dom = np.where(flat, 0.0, freqs[np.argmax(spec, axis=1)])
+    stats = np.stack([mean, rms, std, peak, crest, sk, ku], axis=2)  # (n, c, 7)
+    out: NDArray[np.float64] = np.concatenate([stats, energies, dom[:, :, None]], axis=2)
+    return out
+
+
+def _band_index(freqs: NDArray[np.floating[Any]], fs: float, n_bands: int) -> NDArray[np.intp]:
+    """Band of every periodogram frequency: ``n_bands`` equal bands from 0 to ``fs / 2``."""
+    edges = np.linspace(0.0, fs / 2.0, n_bands + 1)
+    band = np.searchsorted(edges, freqs, side="right") - 1
+    out: NDArray[np.intp] = np.clip(band, 0, n_bands - 1)
+    return out
+
+
 class WindowFeatures(TransformerMixin, BaseEstimator):
     r"""Time- and frequency-domain features of every channel of every window.
 
@@ -486,33 +526,8 @@ class WindowFeatures(TransformerMixin, BaseEstimator):
         if X.shape[2] != self.n_channels_:
             raise ShapeError(f"X has {X.shape[2]} channels; expected {self.n_channels_} as in fit")
         filled, missing = fill_missing(X)
-        W = filled[:, :, self.channels_]  # (n, L, c)
-        mean = W.mean(axis=1)
-        rms = np.sqrt((W**2).mean(axis=1))
-        std = W.std(axis=1)
-        peak = np.abs(W).max(axis=1)
-        crest = peak / np.maximum(rms, 1e-300)
-        # Standardised moments (biased, as scipy.stats.skew/kurtosis), 0 for a
-        # constant channel where they are undefined.
-        flat = _flat(std, mean)
-        Z = (W - mean[:, None, :]) / np.where(flat, 1.0, std)[:, None, :]
-        sk = np.where(flat, 0.0, (Z**3).mean(axis=1))
-        ku = np.where(flat, 0.0, (Z**4).mean(axis=1) - 3.0)
-        spec = np.abs(np.fft.rfft(W - mean[:, None, :], axis=1)) ** 2  # (n, F, c)
-        freqs = np.fft.rfftfreq(W.shape[1], 1.0 / self.fs)
-        edges = np.linspace(0.0, self.fs / 2.0, self.n_bands + 1)
-        band = np.clip(np.searchsorted(edges, freqs, side="right") - 1, 0, self.n_bands - 1)
-        total = np.maximum(spec.sum(axis=1), 1e-300)
-        energies = np.stack(
-            [spec[:, band == b, :].sum(axis=1) / total for b in range(self.n_bands)], axis=1
-        )  # (n, bands, c)
-        dom = freqs[np.argmax(spec, axis=1)]
-        dom = np.where(flat, 0.0, dom)
-        cols = []
-        for j in range(len(self.channels_)):
-            cols += [mean[:, j], rms[:, j], std[:, j], peak[:, j], crest[:, j], sk[:, j], ku[:, j]]
-            cols += [energies[:, b, j] for b in range(self.n_bands)]
-            cols.append(dom[:, j])
+        block = _channel_block(filled[:, :, self.channels_], float(self.fs), int(self.n_bands))
+        cols = [block.reshape(X.shape[0], -1)] if self.channels_ else []
         cols += [missing[:, c] for c in self.channels_]
         if self.physics is not None:
             cols += self._physics(filled)

@@ -3,7 +3,9 @@
 :class:`KNNClassifier` is ``StandardScaler`` then ``KNeighborsClassifier``
 on the features of :mod:`baselines.features`, with the same input rules,
 persistence (hyper-parameters + training data, refit on load) and
-classifier face as :class:`baselines.svm.SVMClassifier`.
+classifier face as :class:`baselines.svm.SVMClassifier`, streaming included
+(:meth:`~baselines.svm._StaticClassifier.update`, with one numpy query
+against the training features per sample).
 """
 
 from __future__ import annotations
@@ -100,6 +102,9 @@ class KNNClassifier(_StaticClassifier):
             ]
         )
 
+    def _stream_head(self) -> Any:
+        return _KNNHead(self.model_)
+
     def decision_function(self, X: Any) -> NDArray[np.float64]:
         """Scores for ROC curves, from the neighbour vote.
 
@@ -146,3 +151,50 @@ class KNNClassifier(_StaticClassifier):
         n = int(self.model_.named_steps["knn"].n_samples_fit_)
         k = int(self.n_neighbors)
         return 4 * d + n * (2 * d + 4) + 3 * k
+
+
+class _KNNHead:
+    r"""Neighbour vote of one feature vector, computed as scikit-learn does (numpy).
+
+    Scale, the squared distances to every training sample
+    (:math:`\lVert t\rVert^2 - 2 t \cdot z + \lVert z\rVert^2` for the brute
+    force that scikit-learn picks for many features, the sum of squared
+    differences for its trees), the ``n_neighbors`` nearest, and their vote:
+    uniform, or weighted by the inverse distance (a training sample at
+    distance 0 takes the whole vote with any others at 0), normalised to
+    sum to one.
+    """
+
+    def __init__(self, model: Any) -> None:
+        scaler, knn = model.named_steps["scale"], model.named_steps["knn"]
+        self.mean = np.asarray(scaler.mean_, dtype=np.float64)
+        self.scale = np.asarray(scaler.scale_, dtype=np.float64)
+        self.fit_X = np.ascontiguousarray(knn._fit_X, dtype=np.float64)
+        self.fit_sq = np.einsum("ij,ij->i", self.fit_X, self.fit_X)
+        self.brute = knn._fit_method == "brute"
+        self.y = np.asarray(knn._y, dtype=np.intp)
+        self.k = int(knn.n_neighbors)
+        self.uniform = knn.weights == "uniform"
+        self.n_classes = len(knn.classes_)
+
+    def __call__(self, f: NDArray[np.float64]) -> NDArray[np.float64]:
+        z = (f - self.mean) / self.scale
+        if self.brute:
+            d2 = self.fit_X @ z
+            d2 *= -2.0
+            d2 += self.fit_sq
+            d2 += z @ z
+        else:
+            diff = self.fit_X - z
+            d2 = np.einsum("ij,ij->i", diff, diff)
+        k = self.k
+        idx = np.argpartition(d2, k - 1)[:k] if k < d2.size else np.arange(d2.size)
+        if self.uniform:
+            w = np.ones(idx.size)
+        else:
+            dist = np.sqrt(np.maximum(d2[idx], 0.0))
+            zero = dist == 0.0
+            w = zero.astype(np.float64) if zero.any() else 1.0 / dist
+        votes = np.bincount(self.y[idx], weights=w, minlength=self.n_classes)
+        out: NDArray[np.float64] = votes / votes.sum()
+        return out

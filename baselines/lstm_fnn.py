@@ -240,7 +240,14 @@ class LSTMFNN(ClassifierMixin, BaseEstimator):
         Epochs run.
     model_ : torch.nn.Module
         The trained network (logits out).
+    stream_memory : str
+        ``"prefix"`` (a class constant): :meth:`update` returns the
+        probabilities of every sample since :meth:`reset_stream`, not of a
+        sliding window (the streaming adapters restart it;
+        :class:`fdi.diagnosis.ProbaDiagnoser`).
     """
+
+    stream_memory = "prefix"
 
     def __init__(
         self,

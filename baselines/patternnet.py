@@ -64,6 +64,10 @@ softmax output layer, whose transfer function has no finite active input
 range, gets uniform random weights in ``[-1, 1]`` (``rands``), as initnw does
 for such layers.
 
+Streaming: :meth:`PatternNet.update` feeds one sample and returns
+``predict_proba`` of the window of the last ``window_len_`` samples (the
+features of :mod:`baselines._stream_buffer`, then the network on one vector).
+
 The network math is in :mod:`baselines.patternnet_network`, the training
 loops in :mod:`baselines.patternnet_training`.
 """
@@ -86,6 +90,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 from threadpoolctl import threadpool_limits
 
 from baselines._persist import read_bundle, write_bundle
+from baselines._stream_buffer import check_sample, check_window_len, make_feature_stream
 from baselines.channels import (
     DC_MOTOR_CHANNELS,
     _motor_json,
@@ -195,6 +200,10 @@ class PatternNet(ClassifierMixin, _Trainers, BaseEstimator):
         Epochs run.
     fit_time_ : float
         Seconds spent in :meth:`fit`.
+    window_len_ : int or None
+        Samples per window seen in :meth:`fit` (1 for 2-D input), the window
+        of :meth:`update`; ``None`` for a model loaded from a file that does
+        not record it.
     """
 
     def __init__(
@@ -315,6 +324,7 @@ class PatternNet(ClassifierMixin, _Trainers, BaseEstimator):
             if not self._is_windows(X):
                 self.transformer_: SampleVector | WindowFeatures | None = None
                 self.input_ndim_ = 2
+                self.window_len_: int | None = 1
                 return np.asarray(X, dtype=float)  # already validated by validate_data
             Xa = np.asarray(X, dtype=float)
             if Xa.shape[0] < 1:
@@ -327,6 +337,7 @@ class PatternNet(ClassifierMixin, _Trainers, BaseEstimator):
             tr.fit(Xa)
             self.transformer_ = tr
             self.input_ndim_ = 3
+            self.window_len_ = int(Xa.shape[1])
             self.n_features_in_ = Xa.shape[2]
             return np.asarray(tr.transform(Xa), dtype=float)
         if self.transformer_ is None:
@@ -524,6 +535,77 @@ class PatternNet(ClassifierMixin, _Trainers, BaseEstimator):
         z = self.W2_ @ np.tanh(W1f @ x[self.keep_] + self._b1f) + self.b2_
         return self.classes_[int(z.argmax())]  # argmax of softmax = argmax of its input
 
+    # ------------------------------------------------------------------ streaming
+    def reset_stream(self, window_len: int | None = None) -> PatternNet:
+        """Start a new stream: an empty window (every sample missing).
+
+        Parameters
+        ----------
+        window_len : int, optional
+            Samples of the sliding window; default ``window_len_``, the window
+            length seen in :meth:`fit`.
+
+        Returns
+        -------
+        self : PatternNet
+
+        Raises
+        ------
+        NotFittedError
+            Before :meth:`fit`.
+        ParameterError
+            For a ``window_len`` that is not an int >= 2, or none known.
+        """
+        check_is_fitted(self, "W1_")
+        feats = None
+        if self.input_ndim_ == 3:
+            L = check_window_len(
+                getattr(self, "window_len_", None) if window_len is None else window_len
+            )
+            feats = make_feature_stream(self.transformer_, L)
+        self._stream: dict[str, Any] = {"fitted": self.W1_, "features": feats}
+        return self
+
+    def update(self, x_t: Any) -> NDArray[np.float64]:
+        """Feed one new sample; return the class probabilities of the window ending with it.
+
+        The result is ``predict_proba`` of the last ``window_len`` samples
+        since :meth:`reset_stream` (oldest first), missing samples before the
+        stream's start counting as NaN, to rounding (tested to 1e-9): the
+        features of :mod:`baselines._stream_buffer` (incremental for
+        ``features="window"``), then the network on one vector.  The first
+        call after :meth:`fit` starts the stream itself.  For a model fitted
+        on a 2-D matrix, ``x_t`` is one row and the result its ``predict_proba``.
+
+        Parameters
+        ----------
+        x_t : array-like of shape (n_features_in_,)
+            One sample of every channel (NaN: missing).
+
+        Returns
+        -------
+        ndarray of shape (n_classes,)
+
+        Raises
+        ------
+        NotFittedError
+            Before :meth:`fit`.
+        ShapeError
+            If ``x_t`` does not hold ``n_features_in_`` values.
+        """
+        s = getattr(self, "_stream", None)
+        if s is None or s["fitted"] is not getattr(self, "W1_", None):
+            self.reset_stream()
+            s = self._stream
+        v = check_sample(x_t, int(self.n_features_in_))
+        if s["features"] is None:
+            return self.predict_proba(v[None])[0]
+        f = s["features"].update(v)
+        z = (f[self.keep_] - self.xoffset_) * self.gain_ + _YMIN
+        a = np.tanh(z[None] @ self.W1_.T + self.b1_)
+        out: NDArray[np.float64] = _softmax(a @ self.W2_.T + self.b2_)[0]
+        return out
+
     # ------------------------------------------------------------------ cost
     def flops(self) -> dict[str, Any]:
         """Operations per inference: eq. (12) and an honest count.
@@ -604,6 +686,7 @@ class PatternNet(ClassifierMixin, _Trainers, BaseEstimator):
             "best_epoch": int(self.best_epoch_),
             "stop_reason": self.stop_reason_,
             "fit_time": float(self.fit_time_),
+            "window_len": getattr(self, "window_len_", None),
         }
         write_bundle(path, type(self).__name__, arrays, meta)
 
@@ -637,6 +720,8 @@ class PatternNet(ClassifierMixin, _Trainers, BaseEstimator):
         est.best_epoch_, est.stop_reason_ = int(meta["best_epoch"]), str(meta["stop_reason"])
         est.n_epochs_ = len(est.history_["train_loss"]) - 1
         est.fit_time_ = float(meta["fit_time"])
+        wl = meta.get("window_len")
+        est.window_len_ = None if wl is None else int(wl)
         est.transformer_ = None
         if est.input_ndim_ == 3:
             # The feature transformers are stateless beyond the layout: refit on a dummy.

@@ -26,8 +26,16 @@ References: J. Platt, "Probabilistic outputs for support vector machines",
 1999; scikit-learn user guide, "Probability calibration" and "SVM scores
 and probabilities".
 
-The shared machinery of the static baselines (input dispatch, persistence)
-lives here in :class:`_StaticClassifier`; :mod:`baselines.knn` reuses it.
+Streaming: :meth:`~_StaticClassifier.update` feeds one sample and returns
+``predict_proba`` of the window of the last ``window_len_`` samples (the
+ring buffer and incremental features of :mod:`baselines._stream_buffer`),
+the SVM evaluated on that one feature vector with numpy (``_SVMHead``: the
+RBF kernel against the support vectors, libsvm's pairwise decision values,
+scikit-learn's one-vs-rest form and Platt's sigmoids).
+
+The shared machinery of the static baselines (input dispatch, persistence,
+streaming) lives here in :class:`_StaticClassifier`; :mod:`baselines.knn`
+reuses it.
 """
 
 from __future__ import annotations
@@ -40,6 +48,7 @@ from typing import Any, Self
 import numpy as np
 from numpy.typing import NDArray
 from scipy import sparse
+from scipy.special import expit
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.calibration import CalibratedClassifierCV
 from sklearn.model_selection import StratifiedKFold
@@ -52,6 +61,7 @@ from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from baselines._persist import read_bundle, write_bundle
+from baselines._stream_buffer import check_sample, check_window_len, make_feature_stream
 from baselines.channels import (
     DC_MOTOR_CHANNELS,
     _check_windows,
@@ -76,7 +86,12 @@ class _StaticClassifier(ClassifierMixin, BaseEstimator):
     ``features_`` (the fitted feature transformer, ``None`` for 2-D input),
     ``model_``, ``classes_``, ``n_features_in_``, ``input_ndim_``, ``seed_``
     (the integer seed drawn from ``random_state``, kept so that a saved model
-    refits identically) and ``n_model_features_`` (columns seen by the model).
+    refits identically), ``n_model_features_`` (columns seen by the model) and
+    ``window_len_`` (samples per window of a 3-D fit, 1 for a 2-D fit).
+
+    :meth:`reset_stream` and :meth:`update` decide sample by sample on a
+    sliding window (:mod:`baselines._stream_buffer`); subclasses may give
+    :meth:`_stream_head` a faster classifier on one feature vector.
     """
 
     features: str
@@ -166,6 +181,7 @@ class _StaticClassifier(ClassifierMixin, BaseEstimator):
             X, y = validate_data(self, X, y, dtype=np.float64)  # sets n_features_in_, names
             self.features_ = None
             self.columns_ = self._columns(X.shape[1])
+            self.window_len_ = 1
             F = X if self.columns_ is None else X[:, self.columns_]
         elif ndim == 3:
             X = _check_windows(X)
@@ -189,6 +205,7 @@ class _StaticClassifier(ClassifierMixin, BaseEstimator):
                 tr = SampleVector(channels=self.channels)
             self.features_ = tr.fit(X)
             self.columns_ = None
+            self.window_len_ = int(X.shape[1])
             self.n_features_in_ = X.shape[2]
             F = tr.transform(X)
         else:
@@ -249,6 +266,89 @@ class _StaticClassifier(ClassifierMixin, BaseEstimator):
         tags = super().__sklearn_tags__()
         tags.input_tags.three_d_array = True
         return tags
+
+    # -- streaming ----------------------------------------------------------------
+    def _stream_head(self) -> Any:
+        """Return the classifier of one feature vector: ``f (d,) -> proba (n_classes,)``."""
+        model = self.model_
+
+        def head(f: NDArray[np.float64]) -> NDArray[np.float64]:
+            out: NDArray[np.float64] = model.predict_proba(f[None])[0]
+            return out
+
+        return head
+
+    def reset_stream(self, window_len: int | None = None) -> Self:
+        """Start a new stream: an empty window (every sample missing).
+
+        Parameters
+        ----------
+        window_len : int, optional
+            Samples of the sliding window; default ``window_len_``, the window
+            length seen in :meth:`fit`.
+
+        Returns
+        -------
+        self
+
+        Raises
+        ------
+        NotFittedError
+            Before :meth:`fit`.
+        ParameterError
+            For a ``window_len`` that is not an int >= 2.
+        """
+        check_is_fitted(self, "model_")
+        self._check_streaming()
+        feats = None
+        if self.input_ndim_ == 3:
+            L = check_window_len(self.window_len_ if window_len is None else window_len)
+            feats = make_feature_stream(self.features_, L)
+        self._stream: dict[str, Any] = {
+            "fitted": self.model_,
+            "features": feats,
+            "head": self._stream_head(),
+        }
+        return self
+
+    def _check_streaming(self) -> None:
+        """Raise where the fitted model has no probabilities to stream."""
+
+    def update(self, x_t: Any) -> NDArray[np.float64]:
+        """Feed one new sample; return the class probabilities of the window ending with it.
+
+        The result is ``predict_proba`` of the last ``window_len`` samples
+        since :meth:`reset_stream` (oldest first), missing samples before the
+        stream's start counting as NaN, to rounding (a few ulps of the
+        features; tested to 1e-9 on the probabilities).  The first call after
+        :meth:`fit` starts the stream itself.  For a model fitted on a 2-D
+        matrix, ``x_t`` is one row and the result its ``predict_proba``.
+
+        Parameters
+        ----------
+        x_t : array-like of shape (n_features_in_,)
+            One sample of every channel (NaN: missing).
+
+        Returns
+        -------
+        ndarray of shape (n_classes,)
+
+        Raises
+        ------
+        NotFittedError
+            Before :meth:`fit`.
+        ShapeError
+            If ``x_t`` does not hold ``n_features_in_`` values.
+        """
+        s = getattr(self, "_stream", None)
+        if s is None or s["fitted"] is not getattr(self, "model_", None):
+            self.reset_stream()
+            s = self._stream
+        v = check_sample(x_t, int(self.n_features_in_))
+        if s["features"] is None:
+            return self.predict_proba(v[None])[0]
+        out: NDArray[np.float64] = s["head"](s["features"].update(v))
+        return out
 
     # -- persistence --------------------------------------------------------------
     def save(self, path: str | os.PathLike[str]) -> Path:
@@ -433,6 +533,13 @@ class SVMClassifier(_StaticClassifier):
             return self.model_.calibrated_classifiers_[0].estimator
         return self.model_
 
+    def _check_streaming(self) -> None:
+        if not isinstance(self.model_, CalibratedClassifierCV):
+            raise ParameterError("update streams probabilities and needs probability=True")
+
+    def _stream_head(self) -> Any:
+        return _SVMHead(self.model_)
+
     @property
     def svc_(self) -> SVC:
         """The fitted SVM."""
@@ -507,3 +614,72 @@ class SVMClassifier(_StaticClassifier):
         n_sv = int(svc.support_vectors_.shape[0])
         k = len(self.classes_)
         return 4 * d + n_sv * (2 * d + 5) + 2 * n_sv * (k - 1) + k * (k - 1)
+
+
+class _SVMHead:
+    r"""Platt probabilities of one feature vector, computed as scikit-learn does (numpy).
+
+    ``CalibratedClassifierCV(method="sigmoid", ensemble=False)`` on the
+    pipeline ``StandardScaler`` + ``SVC``: scale, the RBF kernel against every
+    support vector, :math:`\exp(-\gamma(\lVert z\rVert^2 + \lVert s\rVert^2
+    - 2 z \cdot s))` (one matrix-vector product with the support vectors
+    scaled by :math:`2\gamma`, :math:`\gamma\lVert s\rVert^2` precomputed;
+    libsvm sums the squared differences, which agrees to rounding), the
+    one-vs-one decision values of libsvm (:math:`\sum` dual coefficients
+    times kernel, plus the intercept; the sign flipped for two classes), for
+    more classes their one-vs-rest form (votes plus the confidence sum mapped
+    to :math:`(-1/3, 1/3)`), Platt's sigmoid :math:`1 / (1 + e^{a f + b})` of
+    every class, normalised to sum to one (uniform where they sum to zero).
+    """
+
+    def __init__(self, model: CalibratedClassifierCV) -> None:
+        cc = model.calibrated_classifiers_[0]
+        scaler, svc = cc.estimator.named_steps["scale"], cc.estimator.named_steps["svc"]
+        self.mean = np.asarray(scaler.mean_, dtype=np.float64)
+        self.scale = np.asarray(scaler.scale_, dtype=np.float64)
+        sv = np.ascontiguousarray(svc.support_vectors_, dtype=np.float64)
+        self.gamma = float(svc._gamma)
+        self.sv_2g = (2.0 * self.gamma) * sv
+        self.sv_sq_g = -self.gamma * np.einsum("ij,ij->i", sv, sv)
+        k = len(svc.classes_)
+        starts = np.concatenate([[0], np.cumsum(svc._n_support)])
+        dual = svc._dual_coef_
+        pairs = [(i, j) for i in range(k) for j in range(i + 1, k)]
+        coef = np.zeros((len(pairs), sv.shape[0]))
+        conf = np.zeros((k, len(pairs)))
+        self.vote_i = np.zeros((k, len(pairs)))  # pair p votes for its first class i
+        for p, (i, j) in enumerate(pairs):
+            si, sj = slice(starts[i], starts[i + 1]), slice(starts[j], starts[j + 1])
+            coef[p, si] = dual[j - 1, si]
+            coef[p, sj] = dual[i, sj]
+            conf[i, p], conf[j, p] = 1.0, -1.0
+            self.vote_i[i, p] = 1.0
+        vote_j = np.abs(conf) - self.vote_i
+        # votes = vote_i @ (dec >= 0) + vote_j @ (dec < 0), with one product
+        self.vote_j_all = vote_j.sum(axis=1)
+        self.vote_gain = self.vote_i - vote_j
+        self.coef, self.conf = coef, conf
+        self.intercept = np.asarray(svc._intercept_, dtype=np.float64)
+        self.a = np.array([c.a_ for c in cc.calibrators], dtype=np.float64)
+        self.b = np.array([c.b_ for c in cc.calibrators], dtype=np.float64)
+        self.n_classes = k
+
+    def __call__(self, f: NDArray[np.float64]) -> NDArray[np.float64]:
+        z = (f - self.mean) / self.scale
+        kern = self.sv_2g @ z  # the exponent, in place: 2 gamma s.z - gamma |s|^2 - gamma |z|^2
+        kern += self.sv_sq_g
+        kern -= self.gamma * (z @ z)
+        np.exp(kern, out=kern)
+        dec = self.coef @ kern + self.intercept
+        if self.n_classes == 2:
+            p1 = expit(-(self.a * -dec + self.b))
+            return np.concatenate([1.0 - p1, p1])
+        sc = self.conf @ dec
+        votes = self.vote_j_all + self.vote_gain @ (dec >= 0)
+        ovr = votes + sc / (3.0 * (np.abs(sc) + 1.0))
+        proba = expit(-(self.a * ovr + self.b))
+        total = proba.sum()
+        if total == 0:
+            return np.full(self.n_classes, 1.0 / self.n_classes)
+        out: NDArray[np.float64] = proba / total
+        return out
