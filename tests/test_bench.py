@@ -31,7 +31,14 @@ from fdi.cli import main
 from fdi.exceptions import ParameterError
 
 # Metrics that measure this machine's speed, not the method: they differ between runs.
-TIMING = {"train_time_s", "predict_time_s", "latency_median_us", "latency_p99_us"}
+TIMING = {
+    "train_time_s",
+    "predict_time_s",
+    "latency_median_us",
+    "latency_p99_us",
+    "stream_latency_median_us",
+    "stream_latency_p99_us",
+}
 
 
 class CentroidDetector(ClassifierMixin, BaseEstimator):

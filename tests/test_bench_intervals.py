@@ -343,7 +343,8 @@ def test_table3_shows_intervals_the_detectable_column_and_the_reference_row() ->
     assert float(ref[2].split()[0]) == pytest.approx(np.mean(np.concatenate(pd)), abs=5e-4)
     assert ref[1] == "reference" and "[" in ref[3]
     # the 20 dB column holds the reference only where the methods ran at 20 dB
-    assert ref[7] == "–" and all(r[7] == "–" for r in t.rows[:2])
+    i20 = t.header.index("Accuracy 20 dB")
+    assert ref[i20] == "–" and all(r[i20] == "–" for r in t.rows[:2])
     assert "| Known-signature reference (upper bound) | reference |" in t.markdown()
     # from results.csv alone: the per-job interval columns, combined over seeds
     t_rows = table3(rows)

@@ -14,7 +14,14 @@ could change it has changed.
   missed-detection rate (faulty windows called healthy), one-vs-rest AUC per
   class and their macro mean, decision latency (median and p99 of
   ``perf_counter_ns`` around a one-window ``predict_proba`` in a warm
-  process), FLOPs per decision (eq. 12 and an honest count, when the method
+  process: ``latency_median_us``, ``latency_p99_us``), for a method with the
+  streaming API (``reset_stream()`` and ``update(x_t)``, one sample
+  ``(n_channels,)`` in, its class probabilities out) the per-sample latency
+  the same way (``stream_latency_median_us``, ``stream_latency_p99_us``:
+  the samples of a few consecutive test windows fed one at a time after
+  ``reset_stream()``, the first window untimed to warm the stream) and
+  ``has_stream_api`` (1 or 0; the per-sample metrics are absent where it
+  is 0), FLOPs per decision (eq. 12 and an honest count, when the method
   reports them), training time and the training-set size; with ``delay``, the
   median detection delay on the faulty test records (a window sliding by
   10 ms; delay = end of the first window after the onset called faulty minus
@@ -94,6 +101,7 @@ __all__ = [
     "decode_index",
     "describe_job",
     "encode_index",
+    "has_stream_api",
     "load_job_dataset",
     "run_job",
     "window_data",
@@ -102,6 +110,8 @@ __all__ = [
 
 _DELAY_HOP_S = 0.010
 _LATENCY_REPEATS = 30
+#: Test windows whose samples feed the per-sample latency (the first one warms up).
+_STREAM_WINDOWS = 4
 _ROC_POINTS = 60
 
 #: A fault window is detectable when its index is at least this multiple of the limit.
@@ -473,6 +483,47 @@ def _latency(est: Any, X: NDArray[Any]) -> dict[str, float]:
     }
 
 
+def has_stream_api(est: Any) -> bool:
+    """Return whether ``est`` has the per-sample API: ``reset_stream()`` and ``update(x_t)``."""
+    return callable(getattr(est, "reset_stream", None)) and callable(getattr(est, "update", None))
+
+
+def _stream_latency(est: Any, X: NDArray[Any]) -> dict[str, float]:
+    """Median and p99 of one-sample ``update`` calls, warm, in microseconds.
+
+    After ``reset_stream()`` the samples of the first :data:`_STREAM_WINDOWS`
+    test windows are fed one at a time, in order; the first window's
+    samples warm the stream up untimed, each later call is timed with
+    ``perf_counter_ns`` (a single test window is fed twice).  Without the
+    API, or when ``reset_stream()`` refuses the fitted configuration
+    (:class:`~fdi.exceptions.ParameterError` or :class:`NotImplementedError`,
+    e.g. a classifier fitted without probabilities), only
+    ``has_stream_api = 0`` is returned; any other error propagates.
+    """
+    if not has_stream_api(est):
+        return {"has_stream_api": 0.0}
+    n = max(1, min(len(X), _STREAM_WINDOWS))
+    windows = [X[i] for i in range(n)] if n > 1 else [X[0], X[0]]
+    try:
+        est.reset_stream()
+    except (ParameterError, NotImplementedError):
+        return {"has_stream_api": 0.0}
+    for x in windows[0]:
+        est.update(x)
+    ts = []
+    for w in windows[1:]:
+        for x in w:
+            t0 = time.perf_counter_ns()
+            est.update(x)
+            ts.append(time.perf_counter_ns() - t0)
+    a = np.asarray(ts, dtype=float) / 1e3
+    return {
+        "has_stream_api": 1.0,
+        "stream_latency_median_us": float(np.median(a)),
+        "stream_latency_p99_us": float(np.quantile(a, 0.99)),
+    }
+
+
 def _flops(est: Any) -> dict[str, float]:
     if not hasattr(est, "flops"):
         return {}
@@ -674,6 +725,8 @@ def run_job(job: Job, factory: Any) -> dict[str, Any]:
     if job.latency:
         with _method_call(job, "predict (latency)"):
             metrics.update(_latency(est, Xt))
+        with _method_call(job, "reset_stream/update (per-sample latency)"):
+            metrics.update(_stream_latency(est, Xt))
     with _method_call(job, "flops"):
         metrics.update(_flops(est))
 

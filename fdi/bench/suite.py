@@ -15,7 +15,7 @@ A suite is a TOML file (the studies of ``fdi reproduce`` under ``fdi/bench/suite
     train_records = ["all"]       # or integers: a learning curve
 
     [metrics]
-    latency = true                # per-decision latency (perf_counter_ns)
+    latency = true                # per-window and per-sample latency (perf_counter_ns)
     delay = true                  # detection delay on the test records + reference LLR
 
     [[methods]]

@@ -18,6 +18,12 @@ other number does (the number of seeds is in the caption); nothing is copied
 from the paper except Table 4's literature column, which is labelled as
 quoted.
 
+Table 3 has two latency columns, both median / p99 of ``perf_counter_ns``
+in a warm process: per window (``predict_proba`` on one whole window) and
+per sample (one ``update(x_t)`` of the streaming API, a decision at every
+new sample); a method without that API shows ``n/a`` there
+(:data:`STREAM_NA`).
+
 Where the test split carries a detectability index (in multiples of the
 Neyman-Pearson limit, :func:`fdi.metrics.detection_probability`), Table 3
 also shows the accuracy on the detectable windows and the number of fault
@@ -83,6 +89,7 @@ from fdi.metrics import Interval
 __all__ = [
     "LITERATURE",
     "REFERENCE_LABEL",
+    "STREAM_NA",
     "LoopColumn",
     "Table",
     "Windows",
@@ -166,6 +173,7 @@ def table3(
                 _fmt(_values(rows, lab, "latency_median_us", **w0), digits=0, pm=False)
                 + " / "
                 + _fmt(_values(rows, lab, "latency_p99_us", **w0), digits=0, pm=False),
+                _stream_cell(rows, lab, w0),
                 _interval_cell(rows, mk, windows, lab, {**low_snr, "snr": 20.0}),
                 _interval_cell(rows, mk, windows, lab, {**low_snr, "snr": 10.0}),
                 ", ".join(handled) or "none",
@@ -175,7 +183,7 @@ def table3(
             ]
         )
     for lab, fam, cell in loop.extra:
-        out.append([lab, fam, *["–"] * 8, cell, "–", "–"])
+        out.append([lab, fam, *["–"] * 9, cell, "–", "–"])
     ref = _reference_row(rows, mk, windows, where, default_snr, low_snr)
     if ref is not None:
         out.append(ref)
@@ -189,7 +197,8 @@ def table3(
             "Accuracy on detectable windows",
             "Undetectable fault windows",
             "Macro-F1",
-            "Latency median / p99 (µs)",
+            "Per-window latency median / p99 (µs)",
+            "Per-sample latency median / p99 (µs)",
             "Accuracy 20 dB",
             "Accuracy 10 dB",
             "Fault types handled (recall ≥ 0.5)",
@@ -205,8 +214,34 @@ def table3(
         "window); undetectable fault windows: those below it, summed over seeds. "
         f"{REFERENCE_LABEL}: that detector's expected accuracy with perfect isolation, from "
         "the index alone. The 20 and 10 dB columns pool Table 3's and the SNR sweep's runs "
-        "at those levels. Latency: one window, warm process, perf_counter_ns. " + loop.caption(),
+        "at those levels. Latency: perf_counter_ns around one decision in a warm process, median "
+        "/ p99 over the calls, mean over seeds; per window: predict_proba on one whole window "
+        "(what a window classifier costs per decision); per sample: one update(x_t) of the "
+        "streaming API after reset_stream(), fed the samples of consecutive test windows one at "
+        "a time (the first window untimed), i.e. the cost of a new decision at every sample "
+        "(the model-based diagnosers recompute their last window there, so their two columns "
+        f"are close); {STREAM_NA}: the method has no per-sample path (no reset_stream/update) "
+        "and decides on whole windows only; –: not measured. " + loop.caption(),
     )
+
+
+#: Table 3's per-sample latency cell of a method without the streaming API.
+STREAM_NA = "n/a"
+
+
+def _stream_cell(rows: Sequence[dict[str, Any]], label: str, where: dict[str, Any]) -> str:
+    """Per-sample latency ``median / p99`` (µs), ``n/a`` without the API, ``–`` unmeasured.
+
+    ``n/a`` needs the jobs' ``has_stream_api = 0``: rows without that metric
+    (latency off, or written before it existed) were not measured.
+    """
+    med = _values(rows, label, "stream_latency_median_us", **where)
+    if med:
+        p99 = _values(rows, label, "stream_latency_p99_us", **where)
+        return _fmt(med, digits=0, pm=False) + " / " + _fmt(p99, digits=0, pm=False)
+    if any(v == 0.0 for v in _values(rows, label, "has_stream_api", **where)):
+        return STREAM_NA
+    return "–"
 
 
 def _reference_row(
@@ -247,6 +282,7 @@ def _reference_row(
         _ci(main),
         _ci(ref("reference_accuracy_detectable", default_snr)),
         _undetectable(_dataset_keys(rows, **where, snr=default_snr), mk, windows),
+        "–",
         "–",
         "–",
         _ci(ref("reference_accuracy", 20.0, low_snr)),

@@ -19,6 +19,9 @@ structure of the residuals (which faults each one can see):
 
 Classes absent from the training labels are never predicted: a rule that
 would give one falls back to the most frequent faulty training class.
+
+``reset_stream()`` and ``update(x_t)`` apply the table at every sample, to
+the window of the last samples (:meth:`ModelBasedDiagnoser.update_alarms`).
 """
 
 from __future__ import annotations
@@ -35,6 +38,15 @@ from fdi.diagnosis.window import ModelBasedDiagnoser
 __all__ = ["RuleBasedDiagnoser"]
 
 _HEALTHY, _ACTUATOR, _SENSOR, _MECHANICAL = 0, 1, 2, 3
+#: The statistics the rule table reads.
+_RULE_STATISTICS = (
+    "uio_current",
+    "uio_speed",
+    "load_estimate",
+    "vibration_power",
+    "supply_voltage",
+    "vibration_mean",
+)
 
 
 class RuleBasedDiagnoser(ClassifierMixin, BaseEstimator):
@@ -81,11 +93,11 @@ class RuleBasedDiagnoser(ClassifierMixin, BaseEstimator):
         return self
 
     def _rules(self, A: NDArray[np.bool_]) -> NDArray[np.int64]:
-        names = list(self.diagnoser_.statistic_names_)
-        col = {n: A[:, names.index(n)] for n in names}
-        obs_i, obs_w = col["uio_current"], col["uio_speed"]
-        mech = col["load_estimate"] | col["vibration_power"]
-        raw = col["supply_voltage"] | col["vibration_mean"]
+        names = self.diagnoser_.statistic_names_
+        idx = {n: names.index(n) for n in _RULE_STATISTICS}
+        obs_i, obs_w = A[:, idx["uio_current"]], A[:, idx["uio_speed"]]
+        mech = A[:, idx["load_estimate"]] | A[:, idx["vibration_power"]]
+        raw = A[:, idx["supply_voltage"]] | A[:, idx["vibration_mean"]]
         out = np.full(A.shape[0], _HEALTHY, dtype=np.int64)
         out[obs_i ^ obs_w] = _SENSOR
         out[obs_i & obs_w] = _ACTUATOR
@@ -95,14 +107,64 @@ class RuleBasedDiagnoser(ClassifierMixin, BaseEstimator):
         out[~known] = self.fallback_
         return out
 
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "diagnoser_"):
+            check_is_fitted(self, "diagnoser_")
+
+    def _one_hot(self, pred: NDArray[np.int64]) -> NDArray[np.float64]:
+        P = np.zeros((pred.size, self.classes_.size))
+        P[np.arange(pred.size), np.searchsorted(self.classes_, pred)] = 1.0
+        return P
+
     def predict(self, X: Any) -> NDArray[np.int64]:
         """Apply the rule table to each window's alarm pattern."""
-        check_is_fitted(self, "diagnoser_")
+        self._check_fitted()
         return self._rules(np.asarray(self.diagnoser_.alarms(X), dtype=bool))
 
     def predict_proba(self, X: Any) -> NDArray[np.float64]:
         """One-hot of :meth:`predict` (a rule gives no graded confidence)."""
-        pred = self.predict(X)
-        P = np.zeros((pred.size, self.classes_.size))
-        P[np.arange(pred.size), np.searchsorted(self.classes_, pred)] = 1.0
-        return P
+        return self._one_hot(self.predict(X))
+
+    def reset_stream(self) -> RuleBasedDiagnoser:
+        """Start a new stream (:meth:`ModelBasedDiagnoser.reset_stream` of ``diagnoser_``).
+
+        Returns
+        -------
+        RuleBasedDiagnoser
+            ``self``.
+
+        Raises
+        ------
+        sklearn.exceptions.NotFittedError
+            Before ``fit``.
+        """
+        self._check_fitted()
+        self.diagnoser_.reset_stream()
+        return self
+
+    def update(self, x_t: Any) -> NDArray[np.float64]:
+        """Feed one sample; return the one-hot class of the window that ends with it.
+
+        ``predict_proba`` of the last ``window_len_`` samples since
+        :meth:`reset_stream`, NaN-padded at the front until that many have
+        come: the rule table on
+        :meth:`ModelBasedDiagnoser.update_alarms` (which reruns the batch
+        kernel on the buffered window; its docstring has the errors).
+
+        Parameters
+        ----------
+        x_t : array_like of shape (n_channels,)
+            One sample of every channel (NaN: lost).
+
+        Returns
+        -------
+        ndarray of shape (n_classes,)
+
+        Raises
+        ------
+        sklearn.exceptions.NotFittedError
+            Before ``fit``.
+        """
+        self._check_fitted()
+        alarms = self.diagnoser_.update_alarms(x_t)
+        return self._one_hot(self._rules(alarms[None]))[0]

@@ -100,6 +100,13 @@ the binary alarm pattern (Bernoulli :math:`p_{cj}`, Laplace smoothing),
 or gain cannot be told from an unknown initial winding temperature within a
 window (this is a limit of the residual set, and the scores show it).
 
+The classifier also decides at every sample: after ``reset_stream()``,
+``update(x_t)`` returns ``predict_proba`` of the window of the last
+``window_len_`` samples (:class:`WindowBuffer`), recomputed from that
+window's own start by the same batch kernel, since none of the statistics
+above can be updated sample by sample (each starts the filters at the
+window's first sample).
+
 :class:`OnlineDiagnoser` runs residual generators and detectors one sample
 at a time and isolates from the alarm pattern.
 
@@ -117,9 +124,11 @@ References
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
+import numba
 import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
@@ -130,7 +139,6 @@ from fdi._validation import check_choice, check_positive
 from fdi.data.windows import fill_missing
 from fdi.decision.base import MAD_TO_SIGMA, Standardizer
 from fdi.decision.cusum import lindley
-from fdi.decision.glr import window_glr
 from fdi.exceptions import ParameterError, ShapeError
 from fdi.faults import CLASS_NAMES
 from fdi.plants.dc_motor import DCMotor
@@ -142,7 +150,7 @@ from fdi.residuals.luenberger import LuenbergerObserver
 from fdi.residuals.parity import ParitySpace
 from fdi.residuals.uio import UnknownInputObserver
 
-__all__ = ["DECISIONS", "PAPER_CHANNELS", "RESIDUALS", "ModelBasedDiagnoser"]
+__all__ = ["DECISIONS", "PAPER_CHANNELS", "RESIDUALS", "ModelBasedDiagnoser", "WindowBuffer"]
 
 #: Channel layout of the windows of :func:`fdi.datasets.make_dataset` for the DC motor.
 PAPER_CHANNELS: tuple[str, ...] = (
@@ -168,53 +176,263 @@ _CUSUM_DRIFT = 0.5
 _LOAD_STD_FLOOR = 1e-3
 
 
+def _median(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``np.median(a, axis=1)`` of ``(n_windows, n_samples, n_channels)`` by one sort.
+
+    The middle order statistic (the mean of the two middle ones for an even
+    count), which is exactly what ``np.median`` returns; an array holding NaN
+    goes to ``np.median`` (NaN in, NaN out).
+    """
+    m = a.shape[1]
+    if m == 0 or np.isnan(a).any():
+        return np.asarray(np.median(a, axis=1))
+    srt = np.sort(a, axis=1)
+    h = m // 2
+    if m % 2:
+        return np.asarray(srt[:, h])
+    return np.asarray((srt[:, h - 1] + srt[:, h]) / 2.0)
+
+
 def _diff_scale(r: NDArray[np.float64]) -> NDArray[np.float64]:
     """Noise scale per window and channel from first differences: MAD / 0.6745 / sqrt 2.
 
     ``r`` has shape (n_windows, n_samples, n_channels).
     """
     d = np.diff(r, axis=1)
-    med = np.median(d, axis=1, keepdims=True)
-    mad = np.median(np.abs(d - med), axis=1)
+    med = _median(d)
+    mad = _median(np.abs(d - med[:, None, :]))
     return np.maximum(MAD_TO_SIGMA * mad / np.sqrt(2.0), 1e-300)
 
 
-def _batch_residuals(
-    gen: LinearResidualGenerator, U: NDArray[np.float64], Y: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    r"""Residuals of every window of a linear generator, vectorised over the windows.
+@numba.njit(cache=True)
+def _filter_windows(
+    Ft: NDArray[np.float64],
+    Ht: NDArray[np.float64],
+    R: NDArray[np.float64],
+    drive: NDArray[np.float64],
+    xi0: NDArray[np.float64],
+) -> NDArray[np.float64]:  # pragma: no cover - compiled
+    r"""Run :math:`r_k \mathrel{+}= H \xi_k`, :math:`\xi_{k+1} = F \xi_k + d_k` in place.
 
-    Runs the generator's filter :math:`\xi_{k+1} = F \xi_k + G w_k`,
-    :math:`r_k = H \xi_k + J w_k`, :math:`w = [u; y]`
-    (:class:`~fdi.residuals.base.LinearForm`) on every window at once, each
-    from the generator's start state for the window's first sample (its
-    ``residuals`` rule); the numbers equal ``gen.residuals`` window by window
-    to rounding.
+    ``Ft``, ``Ht`` are :math:`F^T`, :math:`H^T`; ``R`` (n_windows, n_samples,
+    n_residuals) holds the feed-through :math:`J w_k` on entry and the
+    residuals on exit; ``drive`` (n_windows, n_samples, n_states) is
+    :math:`G w_k`; ``xi0`` (n_windows, n_states) the start states.  The
+    products are summed in the order of the row-vector products
+    ``xi @ Ht`` and ``xi @ Ft``.
+    """
+    n, L, nr = R.shape
+    nx = Ft.shape[0]
+    xi = np.empty(nx)
+    nxt = np.empty(nx)
+    for i in range(n):
+        for a in range(nx):
+            xi[a] = xi0[i, a]
+        for k in range(L):
+            for c in range(nr):
+                acc = 0.0
+                for a in range(nx):
+                    acc += xi[a] * Ht[a, c]
+                R[i, k, c] += acc
+            for b in range(nx):
+                acc = 0.0
+                for a in range(nx):
+                    acc += xi[a] * Ft[a, b]
+                nxt[b] = acc + drive[i, k, b]
+            for a in range(nx):
+                xi[a] = nxt[a]
+    return R
+
+
+@numba.njit(cache=True)
+def _glr_windows(Z: NDArray[np.float64]) -> NDArray[np.float64]:  # pragma: no cover - compiled
+    r"""Largest GLR statistic of every window and channel over every onset in the window.
+
+    :math:`\max_k \max_{1 \le m \le k+1} (S_{k+1} - S_{k+1-m})^2 / (2m)`,
+    :math:`S` the cumulative sum of the window from :math:`S_0 = 0`, for
+    ``Z`` of shape ``(n_windows, n_samples, n_channels)``: the maximum over
+    the window of :func:`fdi.decision.window_glr` with the window length as
+    its onset range, with the same sums and quotients (NaN if any is NaN).
+    """
+    n_win, n, q = Z.shape
+    out = np.zeros((n_win, q))
+    S = np.empty(n + 1)
+    for i in range(n_win):
+        for c in range(q):
+            S[0] = 0.0
+            for k in range(n):
+                S[k + 1] = S[k] + Z[i, k, c]
+            best = 0.0
+            for k in range(n):
+                for m in range(1, k + 2):
+                    d = S[k + 1] - S[k + 1 - m]
+                    g = d * d / (2.0 * m)
+                    if g > best or g != g:  # NaN propagates, as in np.maximum
+                        best = g
+                        if g != g:
+                            break
+                if best != best:
+                    break
+            out[i, c] = best
+    return out
+
+
+def _held(X: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``fill_missing(X)[0]``: gaps of ``(n_windows, n_samples, n_channels)`` held."""
+    return X if np.isfinite(X).all() else fill_missing(X)[0]
+
+
+def _mean_var(a: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Mean and (population) variance over axis 1, the operations of ``np.mean`` and ``np.var``.
+
+    ``a`` has shape ``(n_windows, n_samples, n_channels)``; both results
+    ``(n_windows, n_channels)``.  One sum gives the mean, used for both.
+    """
+    n = a.shape[1]
+    total = np.add.reduce(a, axis=1, keepdims=True)
+    mean = total / n
+    dev = a - mean
+    var = np.add.reduce(np.multiply(dev, dev, out=dev), axis=1) / n
+    return mean[:, 0], var
+
+
+def _nanmean(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Mean over axis 1 of ``(n_windows, n_samples)``, NaN left out (``np.nanmean``'s numbers)."""
+    if np.isfinite(a).all():
+        return np.asarray(a.mean(axis=1))
+    return np.asarray(np.nanmean(a, axis=1))
+
+
+class _WindowKernel:
+    r"""What the batch residuals of one fitted linear generator need, prepared once.
+
+    Holds :math:`F^T, G^T, H^T, J^T` of the generator's
+    :class:`~fdi.residuals.base.LinearForm` as contiguous arrays and, when the
+    generator's start rule ``initial_state(u0, y0)`` is linear in
+    :math:`w_0 = [u_0; y_0]` (every linear generator of this module: rest
+    states, equilibria and least-squares fits of the first sample are), its
+    matrix :math:`K`, :math:`\xi_0 = K w_0`, found by applying the rule to
+    the unit vectors and checked on one generic sample (to ``1e-9``
+    relative).  A rule that fails the check, and a window whose first sample
+    is not finite, use ``initial_state`` itself.
 
     Parameters
     ----------
     gen : LinearResidualGenerator
-        Fitted generator.
-    U : ndarray of shape (n_windows, n_samples, n_inputs)
-        Known inputs, in the order of ``gen.model_.inputs``.
-    Y : ndarray of shape (n_windows, n_samples, n_outputs)
-        Outputs without NaN, in the order of ``gen.model_.outputs``.
-
-    Returns
-    -------
-    ndarray of shape (n_windows, n_samples, n_residuals)
+        The fitted generator.
     """
-    f = gen.form_
-    n, L, _ = U.shape
-    xi = np.array([gen.initial_state(U[i, 0], Y[i, 0]) for i in range(n)], dtype=float)
-    W = np.concatenate([U, Y], axis=2)
-    R = W @ f.J.T
-    drive = W @ f.G.T
-    Ft, Ht = f.F.T, f.H.T
-    for k in range(L):
-        R[:, k] += xi @ Ht
-        xi = xi @ Ft + drive[:, k]
-    return np.asarray(R, dtype=float)
+
+    def __init__(self, gen: LinearResidualGenerator) -> None:
+        f = gen.form_
+        self.gen = gen
+        self.Ft = np.ascontiguousarray(f.F.T, dtype=float)
+        self.Gt = np.ascontiguousarray(f.G.T, dtype=float)
+        self.Ht = np.ascontiguousarray(f.H.T, dtype=float)
+        self.Jt = np.ascontiguousarray(f.J.T, dtype=float)
+        nw = self.Gt.shape[0]
+        nu = len(gen.model_.inputs)
+        eye = np.eye(nw)
+        probe = 1.0 + np.arange(nw) / nw
+        K = np.column_stack(
+            [np.asarray(gen.initial_state(e[:nu], e[nu:]), dtype=float) for e in eye]
+        ).reshape(self.Ft.shape[0], nw)
+        want = np.asarray(gen.initial_state(probe[:nu], probe[nu:]), dtype=float)
+        tol = 1e-9 * max(1.0, float(np.abs(want).max(initial=0.0)))
+        linear = np.allclose(K @ probe, want, rtol=1e-9, atol=tol)
+        self.nu = nu
+        self.Kt: NDArray[np.float64] | None = np.ascontiguousarray(K.T) if linear else None
+
+    def start_states(self, W0: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Start state of every window, ``(n_windows, n_states)``, from its first sample ``W0``."""
+        if self.Kt is not None and np.isfinite(W0).all():
+            return np.asarray(W0 @ self.Kt)
+        nu = self.nu
+        xi = np.empty((W0.shape[0], self.Ft.shape[0]))
+        for i, w0 in enumerate(W0):
+            if self.Kt is not None and np.isfinite(w0).all():
+                xi[i] = w0 @ self.Kt
+            else:
+                xi[i] = self.gen.initial_state(w0[:nu], w0[nu:])
+        return xi
+
+    def residuals(self, U: NDArray[np.float64], Y: NDArray[np.float64]) -> NDArray[np.float64]:
+        r"""Residuals of every window, each from its own start state.
+
+        Runs :math:`\xi_{k+1} = F \xi_k + G w_k`, :math:`r_k = H \xi_k + J
+        w_k`, :math:`w = [u; y]`: the feed-through :math:`J w` and drive
+        :math:`G w` as two matrix products over all samples, the recursion in
+        a compiled loop (:func:`_filter_windows`).  The numbers equal
+        ``gen.residuals`` window by window to rounding.
+
+        Parameters
+        ----------
+        U : ndarray of shape (n_windows, n_samples, n_inputs)
+            Known inputs, in the order of ``gen.model_.inputs``.
+        Y : ndarray of shape (n_windows, n_samples, n_outputs)
+            Outputs without NaN, in the order of ``gen.model_.outputs``.
+
+        Returns
+        -------
+        ndarray of shape (n_windows, n_samples, n_residuals)
+        """
+        W = np.concatenate([U, Y], axis=2)
+        xi = self.start_states(W[:, 0])
+        R = np.ascontiguousarray(W @ self.Jt)
+        drive = np.ascontiguousarray(W @ self.Gt)
+        return _filter_windows(self.Ft, self.Ht, R, drive, np.ascontiguousarray(xi))
+
+
+class WindowBuffer:
+    """The last ``window_len`` samples of a stream, oldest first, NaN before the first ones.
+
+    A ring buffer stored twice over (each sample written at ``k`` and
+    ``k + window_len``), so the current window is always one contiguous
+    view: a push costs one row copy, reading the window none.
+
+    Parameters
+    ----------
+    window_len : int
+        Samples per window.
+    n_channels : int
+        Channels per sample.
+
+    Attributes
+    ----------
+    n_seen : int
+        Samples pushed so far.
+    """
+
+    def __init__(self, window_len: int, n_channels: int) -> None:
+        self.window_len = int(window_len)
+        self.n_channels = int(n_channels)
+        self._buf = np.full((2 * self.window_len, self.n_channels), np.nan)
+        self._pos = 0
+        self.n_seen = 0
+
+    @property
+    def full(self) -> bool:
+        """Whether ``window_len`` samples have come (no NaN padding left)."""
+        return self.n_seen >= self.window_len
+
+    def push(self, x_t: Any) -> NDArray[np.float64]:
+        """Append one sample; return the window ending with it, ``(1, window_len, n_channels)``.
+
+        The returned array is a view of the buffer, valid until the next push.
+
+        Raises
+        ------
+        ShapeError
+            If ``x_t`` does not have shape ``(n_channels,)``.
+        """
+        v = np.asarray(x_t, dtype=float)
+        if v.shape != (self.n_channels,):
+            raise ShapeError(f"x_t must have shape ({self.n_channels},); found {v.shape}")
+        L, k = self.window_len, self._pos
+        self._buf[k] = v
+        self._buf[k + L] = v
+        self._pos = k + 1 if k + 1 < L else 0
+        self.n_seen += 1
+        return self._buf[k + 1 : k + 1 + L][None]
 
 
 class ModelBasedDiagnoser(ClassifierMixin, BaseEstimator):
@@ -266,6 +484,20 @@ class ModelBasedDiagnoser(ClassifierMixin, BaseEstimator):
     residual_chol_ : ndarray of shape (n_residuals_, n_residuals_)
         Lower Cholesky factor of the healthy covariance of the standardised
         residuals, the whitener of ``decision="chi2"`` (not for ``"mean"``).
+    window_len_ : int
+        Samples per training window: the window of the streaming
+        :meth:`update`.
+
+    Notes
+    -----
+    A one-window decision runs the load estimator and the generator through
+    a compiled filter loop over every window at once, each from its start
+    state (a matrix applied to the window's first sample, built once per
+    fitted generator from its ``initial_state`` rule), and takes the
+    statistics with a handful of vectorised reductions: its cost is of the
+    order of a hundred microseconds, whatever the number of windows up to
+    memory.  :meth:`reset_stream` and :meth:`update` run the same decision
+    one sample at a time on a buffer of the last ``window_len_`` samples.
     """
 
     def __init__(
@@ -322,13 +554,22 @@ class ModelBasedDiagnoser(ClassifierMixin, BaseEstimator):
         U = X[:, :, [col["voltage_cmd"]]]
         # A lost sample would make a window's statistics meaningless: hold the
         # previous value (the missing-sample rule of fdi.data.windows).
-        Y = fill_missing(X[:, :, [col["current"], col["speed"]]])[0]
+        Y = _held(X[:, :, [col["current"], col["speed"]]])
         return U, Y
+
+    def _kernel(self, name: str) -> _WindowKernel:
+        """Return the batch kernel of the fitted generator in attribute ``name`` (built once)."""
+        gen = getattr(self, name)
+        kernels: dict[str, _WindowKernel] = self.__dict__.setdefault("_kernels", {})
+        k = kernels.get(name)
+        if k is None or k.gen is not gen:
+            k = kernels[name] = _WindowKernel(gen)
+        return k
 
     def _load_estimate(self, X: NDArray[np.float64]) -> NDArray[np.float64]:
         """Load-torque estimate of every window, ``(n_windows, n_samples)``."""
         U, Y = self._signals(X)
-        return _batch_residuals(self.load_, U, Y)[:, :, 0]
+        return self._kernel("load_").residuals(U, Y)[:, :, 0]
 
     def _design_generator(
         self, plant: Any, Yh: NDArray[np.float64], load_std: float
@@ -354,17 +595,25 @@ class ModelBasedDiagnoser(ClassifierMixin, BaseEstimator):
         return gen
 
     def _generator_residuals(
-        self, X: NDArray[np.float64], load: NDArray[np.float64]
+        self,
+        X: NDArray[np.float64],
+        load: NDArray[np.float64],
+        signals: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
     ) -> NDArray[np.float64]:
         """Return the generator residuals of every window, ``(n_windows, n_samples, n_res)``.
 
-        The generator's ``load`` input, if it has one, gets the load estimate.
+        The generator's ``load`` input, if it has one, gets the load estimate;
+        ``signals`` is ``_signals(X)`` when the caller already has it.
         """
-        U, Y = self._signals(X)
+        U, Y = self._signals(X) if signals is None else signals
         gen = self.generator_
-        columns = {"voltage": U[:, :, 0], "load": load}
-        Ug = np.stack([columns[name] for name in gen.model_.inputs], axis=2)
-        return _batch_residuals(gen, Ug, Y)
+        inputs = gen.model_.inputs
+        if inputs == ("voltage",):
+            Ug = U
+        else:
+            columns = {"voltage": U[:, :, 0], "load": load}
+            Ug = np.stack([columns[name] for name in inputs], axis=2)
+        return self._kernel("generator_").residuals(Ug, Y)
 
     def _residual_statistics(self, R: NDArray[np.float64]) -> NDArray[np.float64]:
         """Return the ``decision`` statistic of every window and residual, ``(n_windows, n_res)``.
@@ -374,7 +623,8 @@ class ModelBasedDiagnoser(ClassifierMixin, BaseEstimator):
         if self.decision == "mean":
             # Observer residuals are coloured (low-passed) noise: scale the mean by the
             # window's own spread, not by the white-noise (difference) estimate.
-            return np.asarray(R.mean(axis=1) / np.maximum(R.std(axis=1), 1e-300))
+            mean, var = _mean_var(R)
+            return np.asarray(mean / np.maximum(np.sqrt(var), 1e-300))
         n_win, n, q = R.shape
         Z = (R - self.residual_loc_) / self.residual_scale_
         if self.decision == "chi2":
@@ -382,14 +632,13 @@ class ModelBasedDiagnoser(ClassifierMixin, BaseEstimator):
                 self.residual_chol_, Z.reshape(-1, q).T, lower=True, check_finite=False
             )
             return np.asarray(np.sum((Wt.T**2).reshape(n_win, n, q), axis=1))
-        # Time first, every (window, residual) a column, for the sequential statistics.
+        if self.decision == "glr":  # every onset in the window
+            return np.asarray(_glr_windows(np.ascontiguousarray(Z)))
+        # CUSUM: time first, every (window, residual) a column.
         Zt = np.moveaxis(Z, 1, 0).reshape(n, n_win * q)
-        if self.decision == "cusum":
-            k = _CUSUM_DRIFT
-            g = lindley(np.hstack([Zt - k, -Zt - k])).max(axis=0)
-            stat = np.maximum(g[: n_win * q], g[n_win * q :])
-        else:  # glr: every onset in the window
-            stat = window_glr(Zt, n).max(axis=0)
+        k = _CUSUM_DRIFT
+        g = lindley(np.hstack([Zt - k, -Zt - k])).max(axis=0)
+        stat = np.maximum(g[: n_win * q], g[n_win * q :])
         return np.asarray(stat.reshape(n_win, q))
 
     def _statistics(
@@ -398,23 +647,29 @@ class ModelBasedDiagnoser(ClassifierMixin, BaseEstimator):
         """One statistic per window and residual (module docstring), and the mean speed.
 
         Returns the raw statistics ``(n_windows, n_statistics)`` (levels not
-        yet normalised) and the mean absolute speed of each window.
+        yet normalised) and the mean absolute speed of each window.  The
+        signals are gap-filled once and shared by the load estimator and the
+        generator; the two raw channels (supply voltage, vibration) are
+        gap-filled and scaled together.
         """
         col = self.col_
         w = self.warmup
+        signals = self._signals(X)
         if load is None:
-            load = self._load_estimate(X)
-        R = self._generator_residuals(X, load)[:, w:]
+            load = self._kernel("load_").residuals(*signals)[:, :, 0]
+        R = self._generator_residuals(X, load, signals)[:, w:]
         n_eff = R.shape[1]
         res_stats = self._residual_statistics(R)
-        load_mean = np.nanmean(load[:, w:], axis=1)
-        volt = fill_missing(X[:, w:, [col["voltage"]]])[0]
-        t_volt = (volt.mean(axis=1) - self.v_rated_) * np.sqrt(n_eff) / _diff_scale(volt)
-        vib = fill_missing(X[:, w:, [col["vibration"]]])[0]
-        t_vib = vib.mean(axis=1) * np.sqrt(n_eff) / _diff_scale(vib)
-        speed = np.abs(np.nanmean(X[:, w:, col["speed"]], axis=1))
-        log_power = np.log(np.maximum(np.var(vib[:, :, 0], axis=1), 1e-300))
-        stats = np.column_stack([res_stats, load_mean, t_volt[:, 0], t_vib[:, 0], log_power])
+        load_mean = _nanmean(load[:, w:])
+        raw = _held(X[:, w:, [col["voltage"], col["vibration"]]])
+        root_n = np.sqrt(n_eff)
+        scale = _diff_scale(raw)
+        mean, var = _mean_var(raw)
+        t_volt = (mean[:, 0] - self.v_rated_) * root_n / scale[:, 0]
+        t_vib = mean[:, 1] * root_n / scale[:, 1]
+        speed = np.abs(_nanmean(X[:, w:, col["speed"]]))
+        log_power = np.log(np.maximum(var[:, 1], 1e-300))
+        stats = np.column_stack([res_stats, load_mean, t_volt, t_vib, log_power])
         return stats, speed
 
     def _statistic_names(self) -> tuple[str, ...]:
@@ -451,6 +706,7 @@ class ModelBasedDiagnoser(ClassifierMixin, BaseEstimator):
         check_choice("decision", self.decision, DECISIONS)
         self.col_ = self._columns()
         X = self._check_X(X)
+        self.window_len_ = int(X.shape[1])
         y = np.asarray(y)
         if y.shape != (X.shape[0],):
             raise ShapeError(f"y must have shape ({X.shape[0]},); found {y.shape}")
@@ -516,40 +772,131 @@ class ModelBasedDiagnoser(ClassifierMixin, BaseEstimator):
     ) -> NDArray[np.float64]:
         out = stats.copy()
         q = self.n_residuals_
-        levels = [q, q + 3]  # load estimate, vibration log-power
         pred = self.vib_coef_[0] + self.vib_coef_[1] * np.log(np.maximum(speed, 1e-6))
         out[:, q + 3] = stats[:, q + 3] - pred
         if fit_mask is not None:
-            lv = out[fit_mask][:, levels]
+            lv = out[fit_mask][:, [q, q + 3]]  # load estimate, vibration log-power
             self.level_loc_ = np.median(lv, axis=0)
             self.level_scale_ = np.maximum(
                 MAD_TO_SIGMA * np.median(np.abs(lv - self.level_loc_), axis=0), 1e-300
             )
-        out[:, levels] = (out[:, levels] - self.level_loc_) / self.level_scale_
+        loc, scale = self.level_loc_, self.level_scale_
+        out[:, q] = (out[:, q] - loc[0]) / scale[0]
+        out[:, q + 3] = (out[:, q + 3] - loc[1]) / scale[1]
         return out
 
     # ------------------------------------------------------------ predict
-    def alarms(self, X: Any) -> NDArray[np.bool_]:
-        """Binary alarm pattern of every window, (n_windows, n_statistics)."""
-        check_is_fitted(self, "thresholds_")
-        X = self._check_X(X)
+    def _alarms(self, X: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Alarm pattern of checked windows ``X`` (no validation)."""
         stats, speed = self._statistics(X)
         stats = self._normalise_levels(stats, speed)
         return np.asarray(np.abs(stats) > self.thresholds_)
 
-    def predict_proba(self, X: Any) -> NDArray[np.float64]:
-        """Posterior class probabilities given the alarm pattern, (n_windows, n_classes)."""
-        a = self.alarms(X).astype(float)
+    def _posterior(self, alarms: NDArray[np.bool_]) -> NDArray[np.float64]:
+        """Naive-Bayes posterior of each alarm pattern, ``(n_windows, n_classes)``."""
+        a = alarms.astype(float)
         p = self.signature_
         log_lik = a @ np.log(p).T + (1.0 - a) @ np.log1p(-p).T + np.log(self.priors_)
         log_lik -= log_lik.max(axis=1, keepdims=True)
         prob = np.exp(log_lik)
         return np.asarray(prob / prob.sum(axis=1, keepdims=True))
 
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "thresholds_"):
+            check_is_fitted(self, "thresholds_")
+
+    def alarms(self, X: Any) -> NDArray[np.bool_]:
+        """Binary alarm pattern of every window, (n_windows, n_statistics)."""
+        self._check_fitted()
+        return self._alarms(self._check_X(X))
+
+    def predict_proba(self, X: Any) -> NDArray[np.float64]:
+        """Posterior class probabilities given the alarm pattern, (n_windows, n_classes)."""
+        return self._posterior(self.alarms(X))
+
     def predict(self, X: Any) -> NDArray[np.int64]:
         """Most probable class of every window."""
         proba = self.predict_proba(X)
         return np.asarray(self.classes_[np.argmax(proba, axis=1)])
+
+    # ---------------------------------------------------------- streaming
+    def reset_stream(self) -> ModelBasedDiagnoser:
+        """Start a new stream: an empty (all-NaN) buffer of the last ``window_len_`` samples.
+
+        Returns
+        -------
+        ModelBasedDiagnoser
+            ``self``.
+
+        Raises
+        ------
+        sklearn.exceptions.NotFittedError
+            Before ``fit``.
+        """
+        self._check_fitted()
+        self._stream = WindowBuffer(self.window_len_, len(self.channels))
+        return self
+
+    def update_alarms(self, x_t: Any) -> NDArray[np.bool_]:
+        """Feed one sample; return the alarm pattern of the window that ends with it.
+
+        Equal to ``alarms`` of the last ``window_len_`` samples since
+        :meth:`reset_stream` (NaN-padded at the front until that many have
+        come).  Not incremental: every statistic is taken from the window's
+        own start (the filters' start state from its first sample, medians
+        of its differences), so each sample reruns the batch kernel on the
+        buffer, at the cost of one window's decision.  While the buffer is
+        not yet full the filters start from a NaN sample and their
+        statistics are NaN (no alarm), as they are while a lost sample is the
+        window's first; for a window holding a lost sample (or padding)
+        numpy's warnings about empty means are silenced.
+
+        Parameters
+        ----------
+        x_t : array_like of shape (n_channels,)
+            One sample of every channel (NaN: lost, held as in the windows).
+
+        Returns
+        -------
+        ndarray of bool, shape (n_statistics,)
+
+        Raises
+        ------
+        sklearn.exceptions.NotFittedError
+            Before ``fit``.
+        ParameterError
+            Before :meth:`reset_stream`.
+        ShapeError
+            If ``x_t`` does not have shape ``(n_channels,)``.
+        """
+        self._check_fitted()
+        buf: WindowBuffer | None = getattr(self, "_stream", None)
+        if buf is None:
+            raise ParameterError("call reset_stream() before update()")
+        window = buf.push(x_t)
+        if buf.full and np.isfinite(window).all():
+            return self._alarms(window)[0]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return self._alarms(window)[0]
+
+    def update(self, x_t: Any) -> NDArray[np.float64]:
+        """Feed one sample; return the class probabilities of the window that ends with it.
+
+        ``predict_proba`` of the last ``window_len_`` samples since
+        :meth:`reset_stream`, NaN-padded at the front until that many have
+        come (:meth:`update_alarms` has the details and the errors).
+
+        Parameters
+        ----------
+        x_t : array_like of shape (n_channels,)
+            One sample of every channel.
+
+        Returns
+        -------
+        ndarray of shape (n_classes,)
+        """
+        return self._posterior(self.update_alarms(x_t)[None])[0]
 
     def signature_table(self) -> str:
         """Return the learned signature probabilities as a Markdown table."""
