@@ -61,6 +61,7 @@ __all__ = [
     "isolability_report",
     "isolate",
     "isolate_class",
+    "isolate_covering",
 ]
 
 #: Result of :func:`isolate` for a pattern without any alarm.
@@ -826,6 +827,59 @@ def isolate_class(
     agree = ties.any(axis=1) & (lo == hi)
     out = np.where(agree & ~too_far, lo, UNKNOWN_CLASS)
     out = np.where(none, FAULT_CLASSES["healthy"], out).astype(int)
+    return int(out[0]) if single else out
+
+
+def isolate_covering(alarms: Any, signature: SignatureMatrix) -> NDArray[np.int_] | int:
+    """Isolate the fault class from the columns that *cover* the alarms.
+
+    A column covers a pattern when every alarming residual is 1 in it (the
+    pattern is a subset of the column).  Residuals of a structured set fire
+    one after another, so while a signature is still filling in, the alarms
+    so far are a subset of the true fault's column, and a column without an
+    alarming residual is ruled out (the rule of *exoneration* is not used:
+    a 1 that has not fired yet is no evidence, a fired 0 is).  Among the
+    covering columns those with the fewest residuals still to fire are
+    taken; if they share one class, that class is the result, else
+    :data:`UNKNOWN_CLASS`.  With a signature that has a column per sign of a
+    directional residual, the first directional alarm often leaves one
+    covering column, so the class is known at once.  A pattern no column
+    covers falls back to :func:`isolate_class` (nearest column); no alarm
+    gives 0 (healthy).
+
+    Parameters
+    ----------
+    alarms : array_like of 0/1, shape (n_samples, n_residuals) or (n_residuals,)
+        Alarm bits.
+    signature : SignatureMatrix
+        Built with ``classes=``.
+
+    Returns
+    -------
+    ndarray of int, shape (n_samples,), or int for one pattern
+
+    References
+    ----------
+    Gertler, *Fault Detection and Diagnosis in Engineering Systems*, 1998,
+    ch. 7 (structured residuals: a fault's column lists the residuals it can
+    fire).
+    """
+    if not isinstance(signature, SignatureMatrix):
+        raise TypeError(f"signature must be a SignatureMatrix; found {type(signature).__name__}")
+    cls = signature.class_array()
+    A, single = _alarms(alarms, len(signature.residuals))
+    M = signature.matrix.astype(bool)  # (n_residuals, n_faults)
+    covers = ~(A[:, :, None] & ~M[None, :, :]).any(axis=1)  # (n_samples, n_faults)
+    extra = M.sum(axis=0)[None, :] - A.sum(axis=1)[:, None]
+    best = np.where(covers, extra, np.iinfo(np.int64).max)
+    tied = covers & (best == best.min(axis=1, keepdims=True))
+    lo = np.where(tied, cls[None, :], np.iinfo(np.int64).max).min(axis=1)
+    hi = np.where(tied, cls[None, :], -1).max(axis=1)
+    out = np.where(lo == hi, lo, UNKNOWN_CLASS)
+    if not covers.any(axis=1).all():
+        rows = ~covers.any(axis=1)
+        out[rows] = np.asarray(isolate_class(A[rows].astype(int), signature)).reshape(-1)
+    out = np.where(A.any(axis=1), out, FAULT_CLASSES["healthy"]).astype(int)
     return int(out[0]) if single else out
 
 

@@ -32,72 +32,55 @@ import math
 from collections import deque
 from typing import Any
 
-import control
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from fdi._validation import check_in_range, check_positive
 from fdi.exceptions import ParameterError, ShapeError
+from fdi.plants.augmented import augmented_motor_model
 
 __all__ = ["EffectivenessRLS", "StateEstimate", "augmented_motor_model"]
 
 
-def augmented_motor_model(motor: Any, fs: float) -> control.StateSpace:
-    r"""ZOH model of the DC motor with the load torque as a random-walk state.
+@numba.njit(cache=True)
+def _correct(x, C, M, y, r):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """In place: ``r = y - C x``, ``x += M r``; a non-finite ``y`` sets ``r`` to NaN only."""
+    ny, nx = C.shape
+    for j in range(ny):
+        if not np.isfinite(y[j]):
+            for i in range(ny):
+                r[i] = np.nan
+            return
+    for j in range(ny):
+        s = y[j]
+        for i in range(nx):
+            s -= C[j, i] * x[i]
+        r[j] = s
+    for i in range(nx):
+        s = x[i]
+        for j in range(ny):
+            s += M[i, j] * r[j]
+        x[i] = s
 
-    .. math::
 
-        \begin{bmatrix} x \\ T \end{bmatrix}_{k+1} =
-        \begin{bmatrix} A_d & b_{T} \\ 0 & 1 \end{bmatrix}
-        \begin{bmatrix} x \\ T \end{bmatrix}_k +
-        \begin{bmatrix} b_v \\ 0 \end{bmatrix} v_k, \qquad
-        y_k = \begin{bmatrix} I_2 & 0 \end{bmatrix} \begin{bmatrix} x \\ T \end{bmatrix}_k
-
-    with :math:`x = (i, \omega)` and :math:`A_d, [b_v\ b_T]` the exact ZOH
-    discretisation of :meth:`fdi.plants.DCMotor.state_space` (Gustafsson 2000,
-    *Adaptive Filtering and Change Detection*, sec. 8.2: a disturbance
-    observer is the observer of this model).
-
-    Parameters
-    ----------
-    motor : DCMotor
-        The motor (anything with ``state_space(fs)`` returning the (current,
-        speed) model with inputs (voltage, load)).
-    fs : float
-        Sampling rate in Hz.
-
-    Returns
-    -------
-    control.StateSpace
-        Discrete, states ``current, speed, load``, input ``voltage``, outputs
-        ``current, speed``.
-    """
-    fs = check_positive("fs", fs)
-    if not hasattr(motor, "state_space"):
-        raise TypeError(f"motor must have state_space(fs); found {type(motor).__name__}")
-    sysd = motor.state_space(fs)
-    labels = list(sysd.input_labels)
-    if labels != ["voltage", "load"] or list(sysd.output_labels) != ["current", "speed"]:
-        raise ParameterError(
-            "motor.state_space must have inputs (voltage, load) and outputs (current, speed); "
-            f"found inputs {labels} and outputs {list(sysd.output_labels)}"
-        )
-    Ad = np.asarray(sysd.A, dtype=float)
-    Bd = np.asarray(sysd.B, dtype=float)
-    A = np.block([[Ad, Bd[:, [1]]], [np.zeros((1, 2)), np.ones((1, 1))]])
-    B = np.vstack([Bd[:, [0]], np.zeros((1, 1))])
-    C = np.hstack([np.eye(2), np.zeros((2, 1))])
-    return control.ss(
-        A,
-        B,
-        C,
-        np.zeros((2, 1)),
-        1.0 / fs,
-        inputs=["voltage"],
-        outputs=["current", "speed"],
-        states=["current", "speed", "load"],
-        name="dc_motor_load_augmented",
-    )
+@numba.njit(cache=True)
+def _predict(x, A, B, u):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """In place: ``x = A x + B u``; returns False (nothing changed) for a non-finite ``u``."""
+    nx, nu = B.shape
+    for j in range(nu):
+        if not np.isfinite(u[j]):
+            return False
+    new = np.empty(nx)
+    for i in range(nx):
+        s = 0.0
+        for k in range(nx):
+            s += A[i, k] * x[k]
+        for j in range(nu):
+            s += B[i, j] * u[j]
+        new[i] = s
+    x[:] = new
+    return True
 
 
 class StateEstimate:
@@ -162,8 +145,12 @@ class StateEstimate:
         self.outputs = tuple(model.outputs)
         self.inputs = tuple(model.inputs)
         self.observer = observer
-        self.x_ = np.zeros(self.A.shape[0])
-        self.residual_ = np.zeros(self.C.shape[0])
+        self._nx, self._ny, self._nu = self.A.shape[0], self.C.shape[0], self.B.shape[1]
+        self._index = {name: i for i, name in enumerate(self.states)}
+        self.x_ = np.zeros(self._nx)
+        self.residual_ = np.zeros(self._ny)
+        self._ybuf = np.zeros(self._ny)
+        self._ubuf = np.zeros(self._nu)
 
     def reset(self, x0: Any) -> StateEstimate:
         """Start from the prediction ``x0`` of the first sample's state.
@@ -174,49 +161,62 @@ class StateEstimate:
             Initial estimate.
         """
         x = np.asarray(x0, dtype=float).reshape(-1)
-        if x.shape != self.x_.shape or not np.all(np.isfinite(x)):
+        if x.shape != (self._nx,) or not np.all(np.isfinite(x)):
             raise ShapeError(
-                f"x0 must have shape {self.x_.shape} with finite entries; found {np.shape(x0)}"
+                f"x0 must have shape {(self._nx,)} with finite entries; found {np.shape(x0)}"
             )
         self.x_ = x.copy()
-        self.residual_ = np.zeros(self.C.shape[0])
+        self.residual_ = np.zeros(self._ny)
         return self
 
     def correct(self, y: Any) -> NDArray[np.float64]:
         """Measurement update with ``y`` (outputs of the observer's model); returns x_k|k."""
         y = np.asarray(y, dtype=float).reshape(-1)
-        if y.shape != (self.C.shape[0],):
+        if y.shape != (self._ny,):
             raise ShapeError(
-                f"Incompatible dimensions of y; expected ({self.C.shape[0]},) for outputs "
+                f"Incompatible dimensions of y; expected ({self._ny},) for outputs "
                 f"{', '.join(self.outputs)} but found {y.shape}"
             )
-        if np.all(np.isfinite(y)):
-            r = y - self.C @ self.x_
-            self.x_ = self.x_ + self.M @ r
-            self.residual_ = r
-        else:
-            self.residual_ = np.full(self.C.shape[0], np.nan)
-        return self.x_
+        _correct(self.x_, self.C, self.M, y, self.residual_)
+        return self.x_.copy()
+
+    def correct_values(self, y: list[float]) -> None:
+        """:meth:`correct` with ``y`` a list of ``n_outputs`` floats, nothing returned.
+
+        The loop's path: no conversion, no copy (the caller guarantees the length).
+        """
+        buf = self._ybuf
+        for j, v in enumerate(y):
+            buf[j] = v
+        _correct(self.x_, self.C, self.M, buf, self.residual_)
 
     def predict(self, u: Any) -> NDArray[np.float64]:
         """Time update with the command ``u`` held over the sample; returns x_k+1|k."""
         u = np.asarray(u, dtype=float).reshape(-1)
-        if u.shape != (self.B.shape[1],):
+        if u.shape != (self._nu,):
             raise ShapeError(
-                f"Incompatible dimensions of u; expected ({self.B.shape[1]},) but found {u.shape}"
+                f"Incompatible dimensions of u; expected ({self._nu},) but found {u.shape}"
             )
-        if not np.all(np.isfinite(u)):
+        if not _predict(self.x_, self.A, self.B, u):
             raise ParameterError(f"u must be finite (the command applied); found {u.tolist()}")
-        self.x_ = self.A @ self.x_ + self.B @ u
-        return self.x_
+        return self.x_.copy()
+
+    def predict_values(self, u: list[float]) -> None:
+        """:meth:`predict` with ``u`` a list of ``n_inputs`` floats, nothing returned."""
+        buf = self._ubuf
+        for j, v in enumerate(u):
+            buf[j] = v
+        if not _predict(self.x_, self.A, self.B, buf):
+            raise ParameterError(f"u must be finite (the command applied); found {list(u)}")
 
     def state(self, name: str) -> float:
         """Return one entry of the current estimate by state name."""
-        if name not in self.states:
+        i = self._index.get(name)
+        if i is None:
             raise ParameterError(
                 f"Unknown state {name!r}; expected one of {', '.join(self.states)}"
             )
-        return float(self.x_[self.states.index(name)])
+        return float(self.x_[i])
 
 
 class EffectivenessRLS:

@@ -33,6 +33,7 @@ residual set, stated in the results).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -41,16 +42,20 @@ import control
 import numpy as np
 from numpy.typing import NDArray
 
-from fdi._validation import check_positive
+from fdi._validation import check_choice, check_positive
 from fdi.decision.cusum import CUSUM
 from fdi.diagnosis.online import OnlineDiagnoser
 from fdi.diagnosis.streaming import _SIGNALS, IntegrityCheck, _indices
-from fdi.exceptions import ParameterError
-from fdi.isolation import SignatureMatrix, isolate_class
+from fdi.diagnosis.virtual_sensor import VirtualSensorResidual
+from fdi.exceptions import ParameterError, ShapeError
+from fdi.isolation import SignatureMatrix, isolate_class, isolate_covering
 from fdi.residuals.input_estimator import UnknownInputEstimator
 from fdi.residuals.uio import UnknownInputObserver
 
 __all__ = ["ResidualBank", "ResidualTest", "motor_diagnoser", "torque_model"]
+
+
+_FUSED, _DIRECT_CUSUM, _DIRECT = 0, 1, 2
 
 
 @dataclass
@@ -60,7 +65,8 @@ class ResidualTest:
     Attributes
     ----------
     name : str
-        Row name in the signature matrix.
+        Row name in the signature matrix (a directional test has two rows,
+        ``name + "+"`` and ``name + "-"``).
     detector : Detector
         Fitted detector (``update(r) -> score``, ``threshold_``).
     generator : ResidualGenerator, optional
@@ -71,6 +77,14 @@ class ResidualTest:
         torque residual takes the measured current).
     channels : tuple of str
         Signals given to the generator as ``y`` (or tested directly).
+    directional : bool
+        Report the two one-sided halves of a CUSUM on a single residual as
+        two alarm bits, :math:`g^+ > h` and :math:`g^- > h` (rows ``+`` and
+        ``-``), so that the signature can tell the residual's sign.
+    persist : int
+        Consecutive samples a statistic must stay above :math:`h` before its
+        bit is set (1: at once).  On a white residual a false excursion
+        above :math:`h` is short, a fault's lasts.
     change_point_ : int or None
         Estimated first faulty sample of the alarm in progress (None while
         quiet): for a CUSUM test the sample after the alarming statistic
@@ -83,20 +97,49 @@ class ResidualTest:
     generator: Any = None
     inputs: tuple[str, ...] = ("voltage_cmd",)
     channels: tuple[str, ...] = ("current", "speed")
+    directional: bool = False
+    persist: int = 1
 
     def __post_init__(self) -> None:
         self._iu = _indices("inputs", self.inputs, _SIGNALS)
         self._iy = _indices("channels", self.channels, _SIGNALS)
         self.inputs = tuple(self.inputs)
         self.channels = tuple(self.channels)
+        if not isinstance(self.directional, bool):
+            raise TypeError(f"directional must be a bool; found {type(self.directional).__name__}")
+        p = self.persist
+        if isinstance(p, bool) or not isinstance(p, int) or p < 1:
+            raise ParameterError(f"persist must be an int >= 1; found {p!r}")
+        self._online: OnlineDiagnoser | None = None
+        plain_cusum = type(self.detector) is CUSUM and not self.detector.restart
         if self.generator is not None:
             # One generator and one CUSUM: the compiled single-step path when it applies.
-            self._online: OnlineDiagnoser | None = OnlineDiagnoser(
-                [self.generator], [self.detector]
-            )
+            self._online = OnlineDiagnoser([self.generator], [self.detector])
+            self._mode = _FUSED
+        elif plain_cusum and len(self._iy) == 1 and self.detector.scale in ("fit", "none"):
+            # A CUSUM on one raw channel: the recursion of fdi.decision.cusum in scalars.
+            d = self.detector
+            fit = d.scale == "fit"
+            self._loc = float(d.scaler_.loc_[0]) if fit else 0.0
+            self._inv = 1.0 / float(d.scaler_.scale_[0]) if fit else 1.0
+            self._drift = float(d.drift)
+            self._mode = _DIRECT_CUSUM
         else:
-            self._online = None
+            self._mode = _DIRECT
+        self._h = float(getattr(self.detector, "threshold_", math.inf))
+        if self.directional:
+            n_res = getattr(self.detector, "n_residuals_", None)
+            if not plain_cusum or n_res != 1:
+                raise ParameterError(
+                    f"directional test {self.name!r} needs a CUSUM (without restart) on one "
+                    f"residual; found {type(self.detector).__name__} on {n_res} residual(s)"
+                )
         self.reset()
+
+    @property
+    def rows(self) -> tuple[str, ...]:
+        """Names of this test's alarm bits (signature rows)."""
+        return (self.name + "+", self.name + "-") if self.directional else (self.name,)
 
     def reset(self) -> None:
         """Clear the streaming state."""
@@ -104,53 +147,103 @@ class ResidualTest:
             self._online.reset()
         else:
             self.detector.reset()
-        self._last = False
+        self._g = [0.0, 0.0]
+        self._above = [0, 0]
+        self._last = 0
         self._k = 0
-        self._zero: NDArray[np.int64] | None = None
+        self._zero: list[int] | None = None
         self.change_point_: int | None = None
 
-    def _track(self, alarm: bool) -> None:
-        """Update the last-zero samples of the CUSUM statistics and the change point."""
-        k = self._k
-        self._k += 1
-        g = None if self._online is None else self._online.cusum_statistics()
-        zero = self._zero
-        if g is not None:
-            if zero is None:
-                zero = self._zero = np.full(g.size, -1, dtype=np.int64)
-            zero[g <= 0.0] = k
-        if not alarm:
-            self.change_point_ = None
-        elif self.change_point_ is None:
-            last = k - 1 if g is None or zero is None else int(zero[int(np.argmax(g))])
-            self.change_point_ = last + 1
-
-    def alarm(self, signals: NDArray[np.float64]) -> bool:
+    def alarm(self, signals: Any) -> bool:
         """Process one sample (``INPUTS + CHANNELS`` values); return the alarm bit.
 
         A lost known input (a NaN current used as input) skips the sample:
         the bit holds.
         """
-        if self._online is not None:
-            u = signals[self._iu]
-            if not np.all(np.isfinite(u)):
-                self._k += 1
-                return self._last
-            self._last = self._online.update(u, signals[self._iy]) != 0
+        return self.step([float(v) for v in np.asarray(signals, dtype=float)]) != 0
+
+    def step(self, sig: list[float]) -> int:
+        """Process one sample given as a list of floats (``INPUTS + CHANNELS``); return its bits.
+
+        Bit 0 is the alarm (a directional test: :math:`g^+ > h`), bit 1 the
+        directional test's :math:`g^- > h`.  A lost known input skips the
+        sample and the bits hold; a lost measurement (NaN or inf) is
+        predicted over (generator) or skipped (a directly tested channel).
+        """
+        k = self._k
+        self._k += 1
+        mode = self._mode
+        g: list[float] | None
+        if mode == _FUSED:
+            u = [sig[i] for i in self._iu]
+            for v in u:
+                if not math.isfinite(v):
+                    return self._last
+            assert self._online is not None
+            alarm = self._online.update(u, [sig[i] for i in self._iy]) != 0
+            stats = self._online.cusum_statistics()
+            g = None if stats is None else stats.tolist()
+        elif mode == _DIRECT_CUSUM:
+            x = sig[self._iy[0]]
+            g = self._g
+            if math.isfinite(x):
+                z = (x - self._loc) * self._inv
+                gp = g[0] + z - self._drift
+                gm = g[1] - z - self._drift
+                g[0] = gp if gp > 0.0 else 0.0
+                g[1] = gm if gm > 0.0 else 0.0
+            alarm = g[0] > self._h or g[1] > self._h
         else:
-            self.detector.update(signals[self._iy])
-            self._last = bool(self.detector.alarm_)
-        self._track(self._last)
-        return self._last
+            self.detector.update(np.array([sig[i] for i in self._iy]))
+            alarm = bool(self.detector.alarm_)
+            g = None
+        if self.directional and g is not None:
+            above = self._above
+            above[0] = above[0] + 1 if g[0] > self._h else 0
+            above[1] = above[1] + 1 if g[1] > self._h else 0
+            bits = (above[0] >= self.persist) | ((above[1] >= self.persist) << 1)
+            alarm = bits != 0
+        elif self.persist > 1:
+            above = self._above
+            above[0] = above[0] + 1 if alarm else 0
+            alarm = above[0] >= self.persist
+            bits = int(alarm)
+        else:
+            bits = int(alarm)
+        # Last-zero samples of the CUSUM statistics and the change point of the alarm.
+        zero = self._zero
+        if g is not None:
+            if zero is None:
+                zero = self._zero = [-1] * len(g)
+            for j, v in enumerate(g):
+                if v <= 0.0:
+                    zero[j] = k
+        if not alarm:
+            self.change_point_ = None
+        elif self.change_point_ is None:
+            if g is None or zero is None:
+                last = k - 1
+            else:
+                last = zero[max(range(len(g)), key=g.__getitem__)]
+            self.change_point_ = last + 1
+        self._last = bits
+        return bits
+
+
+#: Isolation rules of :class:`ResidualBank`.
+ISOLATION_RULES: tuple[str, ...] = ("nearest", "covering")
 
 
 class ResidualBank:
     """Model-based streaming diagnoser: tested residuals, latched isolation, integrity check.
 
-    Every sample each :class:`ResidualTest` gives an alarm bit.  From the
-    first alarm the bits are OR-ed into the *episode pattern*, which is
-    isolated against the signature (:func:`fdi.isolation.isolate_class`,
-    nearest column; -1 for a tie between classes); the episode ends, and the
+    Every sample each :class:`ResidualTest` gives its alarm bits (one, or
+    two for a directional test).  From the first alarm the bits are OR-ed
+    into the *episode pattern*, which is isolated against the signature:
+    ``isolation="nearest"`` takes the nearest column
+    (:func:`fdi.isolation.isolate_class`; -1 for a tie between classes),
+    ``"covering"`` the columns that contain every alarm
+    (:func:`fdi.isolation.isolate_covering`).  The episode ends, and the
     diagnosis returns to 0, after ``clear_after`` samples without any alarm.
     A new class is reported only once it has been the isolated class for
     ``confirm`` consecutive samples (while an earlier class is kept).  An
@@ -161,9 +254,10 @@ class ResidualBank:
     Parameters
     ----------
     tests : sequence of ResidualTest
-        The residuals; their names are the signature's rows, in order.
+        The residuals; their rows (:attr:`ResidualTest.rows`) are the
+        signature's rows, in order.
     signature : SignatureMatrix
-        Rows = tests, with fault classes.
+        Rows = the tests' rows, with fault classes.
     integrity : IntegrityCheck, optional
         Software-fault check.
     clear_after : int
@@ -173,11 +267,13 @@ class ResidualBank:
     warmup : int
         Start-up samples (observer transients): a test's alarms count only
         from its first quiet sample after ``warmup`` samples.
+    isolation : {"nearest", "covering"}
+        Isolation rule of the episode pattern (above).
 
     Attributes
     ----------
     pattern_ : ndarray of bool
-        Alarm bits of the last sample.
+        Alarm bits of the last sample (one per signature row).
     latched_ : ndarray of bool
         Episode pattern.
     onset_ : int or None
@@ -197,6 +293,7 @@ class ResidualBank:
         clear_after: int = 400,
         confirm: int = 1,
         warmup: int = 200,
+        isolation: str = "nearest",
     ) -> None:
         tests = list(tests)
         if not tests or not all(isinstance(t, ResidualTest) for t in tests):
@@ -205,7 +302,7 @@ class ResidualBank:
             raise TypeError(
                 f"signature must be a SignatureMatrix; found {type(signature).__name__}"
             )
-        names = tuple(t.name for t in tests)
+        names = tuple(r for t in tests for r in t.rows)
         if signature.residuals != names:
             raise ParameterError(
                 f"signature rows must be the tests in order {names}; found {signature.residuals}"
@@ -219,13 +316,21 @@ class ResidualBank:
         ):
             if isinstance(val, bool) or not isinstance(val, int) or val < low:
                 raise ParameterError(f"{name} must be an int >= {low}; found {val!r}")
+        self.isolation = check_choice("isolation", isolation, ISOLATION_RULES)
         self.warmup = warmup
         self.tests = tests
         self.signature = signature
         self.integrity = integrity
         self.clear_after = clear_after
         self.confirm = confirm
-        self._isolated: dict[bytes, int] = {}
+        # Bit offset and width of every test in the row pattern (an int, bit i: row i).
+        self._layout: list[tuple[int, int]] = []
+        off = 0
+        for t in tests:
+            self._layout.append((off, len(t.rows)))
+            off += len(t.rows)
+        self._n_rows = off
+        self._isolated: dict[int, int] = {}
         self.reset()
 
     def reset(self) -> ResidualBank:
@@ -234,10 +339,9 @@ class ResidualBank:
             t.reset()
         if self.integrity is not None:
             self.integrity.reset()
-        n = len(self.tests)
-        self._armed = np.zeros(n, dtype=bool)
-        self.pattern_ = np.zeros(n, dtype=bool)
-        self.latched_ = np.zeros(n, dtype=bool)
+        self._armed = [False] * len(self.tests)
+        self._pattern = 0
+        self._latched = 0
         self.k_ = 0
         self._quiet = 0
         self._active = False
@@ -248,11 +352,24 @@ class ResidualBank:
         self._held = 0
         return self
 
-    def _isolate(self, pattern: NDArray[np.bool_]) -> int:
-        key = pattern.tobytes()
-        c = self._isolated.get(key)
+    def _bits(self, code: int) -> NDArray[np.bool_]:
+        return np.array([(code >> i) & 1 for i in range(self._n_rows)], dtype=bool)
+
+    @property
+    def pattern_(self) -> NDArray[np.bool_]:
+        """Alarm bits of the last sample, one per signature row."""
+        return self._bits(self._pattern)
+
+    @property
+    def latched_(self) -> NDArray[np.bool_]:
+        """The episode pattern, one bit per signature row."""
+        return self._bits(self._latched)
+
+    def _isolate(self, code: int) -> int:
+        c = self._isolated.get(code)
         if c is None:
-            c = self._isolated[key] = int(isolate_class(pattern.astype(int), self.signature))
+            rule = isolate_covering if self.isolation == "covering" else isolate_class
+            c = self._isolated[code] = int(rule(self._bits(code).astype(int), self.signature))
         return c
 
     def update(self, u: Any, y: Any) -> int:
@@ -260,50 +377,63 @@ class ResidualBank:
 
         ``u`` holds the known inputs (:data:`~fdi.diagnosis.streaming.INPUTS`),
         ``y`` the measurements (:data:`~fdi.diagnosis.streaming.CHANNELS`); a
-        NaN in ``y`` is a lost sample, a non-finite ``u`` raises
-        :class:`~fdi.exceptions.ParameterError` before any state changes.
+        NaN or inf in ``y`` is a lost sample; a ``u`` or ``y`` of another
+        length raises :class:`~fdi.exceptions.ShapeError` and a non-finite
+        ``u`` :class:`~fdi.exceptions.ParameterError`, before any state changes.
         """
-        u = np.asarray(u, dtype=float)
-        y = np.asarray(y, dtype=float)
-        if not np.isfinite(u).all():
-            raise ParameterError(f"u must be finite (the known inputs); found {u.tolist()!r}")
-        signals = np.concatenate([u, y])
+        try:
+            u0, u1 = u
+            y0, y1, y2, y3 = y
+            sig = [float(u0), float(u1), float(y0), float(y1), float(y2), float(y3)]
+        except (TypeError, ValueError):
+            raise ShapeError(
+                f"update needs u of {len(_SIGNALS) - 4} numbers ({', '.join(_SIGNALS[:2])}) and "
+                f"y of 4 ({', '.join(_SIGNALS[2:])}); found {np.shape(u)} and {np.shape(y)}"
+            ) from None
+        if not (math.isfinite(sig[0]) and math.isfinite(sig[1])):
+            raise ParameterError(f"u must be finite (the known inputs); found {sig[:2]!r}")
         k = self.k_
         self.k_ += 1
-        pattern = self.pattern_
+        pattern = 0
+        armed = self._armed
         for j, t in enumerate(self.tests):
-            bit = t.alarm(signals)
+            bits = t.step(sig)
             # Start-up: a test counts once it has been quiet after the warm-up (its
             # statistic may still carry the observers' initial transient).
-            if not self._armed[j]:
-                self._armed[j] = k >= self.warmup and not bit
-                bit = False
-            pattern[j] = bit
-        if pattern.any():
+            if not armed[j]:
+                armed[j] = k >= self.warmup and not bits
+                continue
+            if bits:
+                pattern |= bits << self._layout[j][0]
+        self._pattern = pattern
+        if pattern:
             if not self._active:
                 self._active = True
                 self._episode_onset = k
-                self.latched_[:] = False
+                self._latched = 0
             start = k if self._episode_onset is None else self._episode_onset
-            for i in np.flatnonzero(pattern & ~self.latched_):
-                cp = self.tests[int(i)].change_point_
-                if cp is not None and cp < start:
-                    start = cp
+            new = pattern & ~self._latched
+            if new:
+                for j, (off, width) in enumerate(self._layout):
+                    if (new >> off) & ((1 << width) - 1):
+                        cp = self.tests[j].change_point_
+                        if cp is not None and cp < start:
+                            start = cp
             self._episode_onset = start
-            self.latched_ |= pattern
+            self._latched |= pattern
             self._quiet = 0
         elif self._active:
             self._quiet += 1
             if self._quiet >= self.clear_after:
                 self._active = False
                 self._episode_onset = None
-                self.latched_[:] = False
-        sw = 0 if self.integrity is None else self.integrity.update(u, y)
+                self._latched = 0
+        sw = 0 if self.integrity is None else self.integrity.update(u, sig[2:])
         if sw:
             c = 5
             onset = self.integrity.onset_ if self.integrity is not None else None
         elif self._active:
-            c = self._isolate(self.latched_)
+            c = self._isolate(self._latched)
             onset = self._episode_onset
         else:
             c, onset = 0, None
@@ -346,8 +476,21 @@ def torque_model(motor: Any) -> control.StateSpace:
     )
 
 
-#: Signature of :func:`motor_diagnoser` (rows uio, torque, supply).
-MOTOR_SIGNATURE: Mapping[str, tuple[tuple[int, int, int], int]] = {
+#: Signature of :func:`motor_diagnoser` (rows uio, torque, supply, vs+, vs-): per fault,
+#: its row bits and class.  The virtual-sensor residual ``vs`` gives a column per sign:
+#: a speed reading biased high fires ``vs+``, one biased low ``vs-`` (as an actuator loss
+#: and a supply sag do).  A load step moves current and speed as the observer's model
+#: expects; its column allows ``vs-`` so that a late excursion is not taken for a sensor.
+MOTOR_SIGNATURE: Mapping[str, tuple[tuple[int, ...], int]] = {
+    "actuator": ((1, 0, 0, 0, 1), 1),
+    "sensor_high": ((1, 1, 0, 1, 0), 2),
+    "sensor_low": ((1, 1, 0, 0, 1), 2),
+    "mechanical": ((0, 1, 0, 0, 1), 3),
+    "supply": ((1, 0, 1, 0, 1), 4),
+}
+#: Signature of :func:`motor_diagnoser` without the virtual-sensor residual (rows uio,
+#: torque, supply), isolated by the nearest column.
+MOTOR_SIGNATURE_NO_VS: Mapping[str, tuple[tuple[int, ...], int]] = {
     "actuator": ((1, 0, 0), 1),
     "sensor": ((1, 1, 0), 2),
     "mechanical": ((0, 1, 0), 3),
@@ -367,6 +510,9 @@ def motor_diagnoser(
     clear_after: int = 400,
     confirm: int = 1,
     repeats: int = 5,
+    virtual_sensor_hz: float | None = 50.0,
+    virtual_sensor_drift: float | None = 2.0,
+    virtual_sensor_persist: int = 2,
 ) -> ResidualBank:
     """Build and calibrate the model-based closed-loop diagnoser of the DC motor.
 
@@ -401,6 +547,16 @@ def motor_diagnoser(
         As in :class:`ResidualBank`.
     repeats : int
         As in :class:`IntegrityCheck`.
+    virtual_sensor_hz : float or None
+        Bandwidth of the current-only observer of the directional
+        virtual-sensor residual (:class:`~fdi.diagnosis.virtual_sensor.VirtualSensorResidual`,
+        tested by the two halves of its CUSUM, isolated by the covering rule
+        of :func:`fdi.isolation.isolate_covering`); ``None`` leaves it out
+        (the signature :data:`MOTOR_SIGNATURE_NO_VS`, nearest column).
+    virtual_sensor_drift : float, optional
+        CUSUM drift of the virtual-sensor residual (``None``: ``drift``).
+    virtual_sensor_persist : int
+        :attr:`ResidualTest.persist` of the virtual-sensor test.
     """
     fs = check_positive("fs", fs)
     healthy = list(healthy)
@@ -451,13 +607,38 @@ def motor_diagnoser(
         ResidualTest("torque", cusum(R_tq), torque, ("current",), ("speed",)),
         ResidualTest("supply", cusum(R_sup), None, (), ("voltage",)),
     ]
-    faults = list(MOTOR_SIGNATURE)
-    matrix = np.array([MOTOR_SIGNATURE[f][0] for f in faults]).T
+    table = MOTOR_SIGNATURE_NO_VS
+    if virtual_sensor_hz is not None:
+        vs = VirtualSensorResidual(fs=fs, bandwidth_hz=virtual_sensor_hz).fit(motor)
+        R_vs = np.concatenate(
+            [
+                vs.residuals(r.u[:, [0]], r.y[:, [cols["current"], cols["speed"]]])[warmup:]
+                for r in healthy
+            ]
+        )
+        vs_cusum = CUSUM(
+            drift=drift if virtual_sensor_drift is None else virtual_sensor_drift,
+            false_alarm_rate=false_alarm_rate,
+        ).fit(R_vs)
+        tests.append(
+            ResidualTest(
+                "vs",
+                vs_cusum,
+                vs,
+                ("voltage_cmd",),
+                ("current", "speed"),
+                directional=True,
+                persist=virtual_sensor_persist,
+            )
+        )
+        table = MOTOR_SIGNATURE
+    faults = list(table)
+    matrix = np.array([table[f][0] for f in faults]).T
     signature = SignatureMatrix(
         matrix,
-        residuals=[t.name for t in tests],
+        residuals=[r for t in tests for r in t.rows],
         faults=faults,
-        classes={f: MOTOR_SIGNATURE[f][1] for f in faults},
+        classes={f: table[f][1] for f in faults},
     )
     return ResidualBank(
         tests,
@@ -465,4 +646,5 @@ def motor_diagnoser(
         integrity=IntegrityCheck(("current", "speed"), repeats),
         clear_after=clear_after,
         confirm=confirm,
+        isolation="nearest" if virtual_sensor_hz is None else "covering",
     )
