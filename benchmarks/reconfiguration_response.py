@@ -6,15 +6,21 @@ supply sag, frozen speed reading) and seed, the closed loop of
 noise: no reconfiguration (the diagnoser runs, the law never changes),
 reconfiguration triggered by each diagnoser, and the oracle (perfect
 diagnosis at the onset, same policies).  The diagnosers are the model-based
-residual bank and, with ``--learned``, window classifiers of the harness's
-registry trained on closed-loop records of other seeds
-(``fdi.bench.closed_loop.learned_diagnoser``) and run on a sliding window of
-the last 0.1 s every 10 ms, a new class reported after 3 agreeing decisions
-(``fdi.reconfiguration.WindowDiagnoser``).  Metrics after the onset:
-IAE, its excess over the paired fault-free run, ISE, peak deviation, recovery
-into a +-2 % band, onset to detection / isolation / control change (t_resp of
-eq. 14 in plant time), and the measured compute time per step.  The logic
-lives in ``fdi.reconfiguration.response``; this is the command line.
+residual bank (with the directional virtual-sensor residual) and, with
+``--learned``, classifiers of the harness's registry trained on closed-loop
+records of other seeds (``fdi.bench.closed_loop.learned_diagnoser``) that
+decide every sample through their streaming ``update``
+(``fdi.diagnosis.ProbaDiagnoser``: the LSTM-FNN's exact streaming kernel,
+its stream restarted every 0.1 s; the SVM's ring buffer with incremental
+window features), a new class reported after a number of
+agreeing samples calibrated on held-out records.  Metrics after the onset:
+the fault's own IAE (the excess over the paired fault-free run, the
+headline) and the whole IAE beside it, ISE, peak deviation, recovery into a
++-2 % band, onset to detection / isolation / control change (t_resp of eq. 14
+in plant time), and the measured compute time per step.  The logic lives in
+``fdi.reconfiguration.response``; this is the command line.  The last block
+states each target (loop compute, t_resp, IAE cuts, the sensor bias, no
+diagnoser worse than none) as met or not.
 
 Run::
 
@@ -141,6 +147,110 @@ def _diagnoser_summary(name: str, rows: list[dict[str, Any]]) -> str:
     return " ".join(parts)
 
 
+def _num(x: float) -> str:
+    return "undefined" if not math.isfinite(x) else f"{x:.3f}"
+
+
+def _met(ok: bool) -> str:
+    return "met" if ok else "NOT met"
+
+
+def _targets(rows: list[dict[str, Any]], names: list[str]) -> list[str]:
+    """State each target of the benchmark as met or not, with its numbers."""
+    out = []
+
+    def runs(**kw: Any) -> list[dict[str, Any]]:
+        return [r for r in rows if all(r[k] == v for k, v in kw.items())]
+
+    for name in names:
+        mine = runs(diagnoser=name)
+        p99 = float(np.median([r["compute_p99_us"] for r in mine]))
+        med = float(np.median([r["compute_median_us"] for r in mine]))
+        cpu = float(np.median([r["cpu_p99_us"] for r in mine]))
+        line = (
+            f"loop compute per sample, {name}: median {med:.1f} us, p99 {p99:.1f} us "
+            f"(median over runs; thread CPU p99 {cpu:.1f} us)"
+        )
+        if name in ("model-based", "lstm-fnn"):
+            line += f": p99 <= 100 us {_met(p99 <= 100.0)}"
+        out.append(line)
+    faulty = sorted({r["fault_class"] for r in rows if r["fault_class"] != 0})
+    # Classes whose policy changes the law (the oracle's t_resp is finite): a policy that
+    # keeps the nominal law (the load step's) has no t_resp.
+    acting = [
+        c
+        for c in faulty
+        if math.isfinite(
+            float(np.median([r["t_resp_plant"] for r in runs(arm="oracle", fault_class=c)]))
+        )
+    ]
+    for name, limit, classes in (
+        ("lstm-fnn", 15.0, acting),
+        ("model-based", 3.0, [c for c in (1, 2, 4, 5) if c in acting]),
+    ):
+        if name not in names:
+            continue
+        per = {
+            c: 1e3
+            * float(
+                np.median(
+                    [
+                        r["t_resp_plant"]
+                        for r in runs(diagnoser=name, arm="reconfigure", fault_class=c)
+                    ]
+                )
+            )
+            for c in classes
+        }
+        text = ", ".join(f"{c}: {v:.1f}" for c, v in per.items())
+        ok = all(v <= limit for v in per.values())
+        out.append(f"t_resp {name} (ms) per class {text}: <= {limit:g} ms {_met(ok)}")
+    if "model-based" in names:
+        cuts = []
+        for c in [c for c in (1, 2, 4, 5) if c in faulty]:
+            for rec in runs(diagnoser="model-based", arm="reconfigure", fault_class=c):
+                none = runs(diagnoser="model-based", arm="none", fault_class=c, seed=rec["seed"])
+                b = none[0]["iae_excess"]
+                cuts.append((c, rec["seed"], 1.0 - rec["iae_excess"] / b if b > 0 else math.nan))
+        worst = min(cuts, key=lambda x: x[2] if math.isfinite(x[2]) else -math.inf)
+        ok = all(math.isfinite(x[2]) and x[2] >= 0.8 for x in cuts)
+        out.append(
+            "model-based cut of the fault's own IAE on classes 1, 2, 4, 5, every seed: worst "
+            f"{_num(worst[2])} (class {worst[0]}, seed {worst[1]}): >= 0.8 {_met(ok)}"
+        )
+        sensor = runs(diagnoser="model-based", arm="reconfigure", fault_class=2)
+        if sensor:
+            iso = 1e3 * float(np.median([r["isolation_delay"] for r in sensor]))
+            first = [int(r["first_class"]) for r in sensor]
+            whole = float(np.median([r["iae"] for r in sensor]))
+            orc = float(np.median([r["iae"] for r in runs(arm="oracle", fault_class=2)]))
+            ok = iso <= 2.0 and all(f == 2 for f in first) and whole <= 2.0 * orc
+            out.append(
+                f"speed-sensor bias, model-based: isolated in {iso:.1f} ms, first class per "
+                f"seed {first}, whole IAE {whole:.4f} = {whole / orc:.2f}x the oracle's: "
+                f"isolated as a sensor fault first, <= 2 ms, <= 2x {_met(ok)}"
+            )
+    worse = []
+    for c in faulty:
+        for name in names:
+            key = "iae_excess"
+            a = float(
+                np.median([r[key] for r in runs(diagnoser=name, arm="reconfigure", fault_class=c)])
+            )
+            b = float(np.median([r[key] for r in runs(diagnoser=name, arm="none", fault_class=c)]))
+            if a > b:
+                worse.append(f"{name} on class {c} ({a:.3f} > {b:.3f})")
+    out.append(
+        "no diagnoser makes a class worse than no reconfiguration (fault's own IAE): "
+        + (_met(True) if not worse else _met(False) + ": " + "; ".join(worse))
+    )
+    failed = [r for r in rows if r.get("diagnoser_failed")]
+    out.append(
+        f"runs in which a diagnoser failed (loop fell back to the nominal law): {len(failed)}"
+    )
+    return out
+
+
 def _clean(v: Any) -> Any:
     if isinstance(v, float) and not math.isfinite(v):
         return None if math.isnan(v) else ("inf" if v > 0 else "-inf")
@@ -198,20 +308,32 @@ def main(argv: list[str] | None = None) -> int:
             f"{info['heldout_records']} records (seeds {info['heldout_seeds'][0]}.."
             f"{info['heldout_seeds'][-1]}); recall per class {recall}; streaming isolation "
             f"delay on the held-out faulty records (median per class, ms) {delays}; window "
-            f"{info['window']} samples (straddling windows: {info['straddle']}), decision "
-            f"every {info['hop']} samples, confirm {learned[info['method']].confirm}, onset "
-            f"lag per class (samples) {info['onset_lag'] or 'none (window start)'}"
+            f"{info['window']} samples (straddling windows: {info['straddle']}), "
+            + (
+                f"a decision every sample ({info['streams']} stream(s)"
+                + (
+                    f" restarted every {info['restart_every']} samples"
+                    if info["restart_every"]
+                    else ", ring buffer"
+                )
+                + f"), confirm {info['confirm']} samples at min_proba {info['min_proba']:g} "
+                f"(held-out false-report rate {info['heldout_false_report_rate']:.2g} per "
+                "fault-free sample)"
+                if info["decide"] == "sample"
+                else f"a decision every {info['hop']} samples, confirm {info['confirm']}"
+            )
+            + f", onset lag per class (samples) {info['onset_lag'] or 'none (window start)'}"
         )
     print(response_table(rows))
     print()
     print(
-        "Issue criteria (best diagnoser; cut = 1 - IAE(reconf)/IAE(none), "
-        "ratio = IAE(reconf)/IAE(oracle)):"
+        "Per class, best diagnoser (lowest fault's IAE); cut = 1 - IAE(reconf)/IAE(none), "
+        "ratio = IAE(reconf)/IAE(oracle), on the fault's own IAE, then on the whole IAE:"
     )
     for c, v in criteria(rows).items():
         parts = ", ".join(
-            f"{k} {v[k]:.3f}"
-            for k in ("cut", "ratio_oracle", "cut_excess", "ratio_oracle_excess")
+            f"{k} {_num(v[k])}"
+            for k in ("cut_excess", "ratio_oracle_excess", "cut", "ratio_oracle")
             if k in v
         )
         print(f"  class {c}: {v['diagnoser']}: {parts}")
@@ -235,6 +357,10 @@ def main(argv: list[str] | None = None) -> int:
         f"(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores: the wall-time "
         "tail is the scheduler's)"
     )
+    print()
+    print("Targets (medians over seeds unless stated):")
+    for line in _targets(rows, list(diagnosers)):
+        print("  " + line)
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(

@@ -433,6 +433,51 @@ def test_learned_defaults_fit_any_channel_count(name: str) -> None:
         assert est.transform(X[:6]).shape[0] == 6
 
 
+#: Every window classifier with the per-sample streaming API (``reset_stream``/``update``).
+STREAMING_CLASSIFIERS = ["SVMClassifier", "KNNClassifier", "PatternNet", "LSTMFNN"]
+
+
+@pytest.mark.parametrize("name", STREAMING_CLASSIFIERS)
+def test_learned_streaming_equals_predict_proba_of_its_window(name: str) -> None:
+    """``update(x_t)`` after ``reset_stream()`` is ``predict_proba`` of the window behind it.
+
+    A ring-buffer model decides on its last ``window_len_`` samples (NaN-padded
+    at the start); a ``stream_memory = "prefix"`` model on every sample since
+    the reset.  A lost sample (a NaN row) is part of the stream.
+    """
+    import baselines
+
+    X, y = _windows(3)
+    est = getattr(baselines, name)().fit(X, y)
+    T = est.window_len_
+    stream = np.concatenate([X[0], X[1][: T // 2]])
+    stream[T + 3] = np.nan
+    est.reset_stream()
+    for k, x in enumerate(stream):
+        p = est.update(x)
+        if getattr(est, "stream_memory", "window") == "prefix":
+            window = stream[None, : k + 1]
+        else:
+            window = np.full((1, T, stream.shape[1]), np.nan)
+            seen = stream[max(0, k + 1 - T) : k + 1]
+            window[0, T - len(seen) :] = seen
+        if k % 7 == 0 or k == len(stream) - 1:
+            ref = est.predict_proba(window)[0]
+            np.testing.assert_allclose(p, ref, atol=2e-5 if name == "LSTMFNN" else 1e-9)
+    est.reset_stream()
+    np.testing.assert_allclose(
+        est.update(stream[0]),
+        est.predict_proba(
+            np.concatenate(
+                [np.full((1, T - 1, stream.shape[1]), np.nan), stream[None, :1]], axis=1
+            )
+            if getattr(est, "stream_memory", "window") != "prefix"
+            else stream[None, :1]
+        )[0],
+        atol=2e-5 if name == "LSTMFNN" else 1e-9,
+    )
+
+
 def test_model_based_window_estimators_follow_the_estimator_rules() -> None:
     """The motor-model diagnosers and the PCA window detector: defaults, clone, fit -> self.
 

@@ -318,7 +318,13 @@ def test_learned_diagnoser_runs_in_the_response_benchmark():
         closed_loop_records(MOTOR, FS, seeds=(5000, 5001), **kw),
         closed_loop_records(MOTOR, FS, seeds=(5100,), **kw),
     )
-    common = {"params": {"n_neighbors": 3}, "seeds": (5000, 5001), "heldout_seeds": (5100,)}
+    common = {
+        "params": {"n_neighbors": 3},
+        "seeds": (5000, 5001),
+        "heldout_seeds": (5100,),
+        "decide": "window",
+        "onset_delays": None,
+    }
     dropped = learned_diagnoser("knn", MOTOR, FS, straddle="drop", records=recs, **common)[1]
     # 0.6 s records, 0.1 s windows: the one straddling window of a faulty run dropped,
     # and kept by the default rule (labelled by its last sample).

@@ -120,7 +120,10 @@ def test_the_report_criteria_table_states_what_is_met(rows):
     tab = _criteria_table(crit, {1: "actuator", 2: "sensor"})
     by_class = {r[0]: r for r in tab.rows}
     act, sen = by_class["1 actuator"], by_class["2 sensor"]
-    assert act[6:] == ["no", "yes"]  # the whole IAE's cut misses, the fault's own passes
-    assert sen[5] == "undefined" and sen[6:] == ["no", "undefined"]
-    assert act[2] == f"{-100 * crit[1]['cut']:+.0f} %"  # change in IAE, negative = better
-    assert "| class | best diagnoser | IAE change |" in tab.markdown()
+    assert act[6] == "yes"  # the fault's own IAE is cut by more than 80 %
+    assert act[2] == f"{-100 * crit[1]['cut_excess']:+.0f} %"  # negative = better
+    assert act[4] == f"{-100 * crit[1]['cut']:+.0f} %"  # the whole IAE beside it
+    assert float(act[7]) <= 3.0 and act[8] == "none"  # t_resp in ms; no diagnoser worse
+    # The oracle's virtual sensor tracks better than the healthy loop: no ratio of costs.
+    assert sen[3] == "undefined" and sen[6] == "yes"
+    assert "| class | best diagnoser | fault's IAE change |" in tab.markdown()

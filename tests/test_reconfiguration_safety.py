@@ -51,7 +51,17 @@ def test_a_false_diagnosis_keeps_a_healthy_loop_bounded_and_on_its_reference(pol
     diag = ScriptedDiagnoser([(T_ON, fault_class), (T_OFF, 0)], FS)
     res = simulate_closed_loop(MOTOR, speed_controller(MOTOR, FS), diag, pol, sc)
     changes = res.events_of("reconfiguration")
-    assert changes and changes[0].sample == round(T_ON * FS) + 1  # the policy did act
+    if policy == "default" and fault_class == 3:
+        # The default mechanical policy keeps the nominal law: nothing to undo or bound.
+        assert changes == []
+        np.testing.assert_array_equal(
+            res.command,
+            simulate_closed_loop(
+                MOTOR, speed_controller(MOTOR, FS), diag.reset(), NoReconfiguration(), sc
+            ).command,
+        )
+    else:
+        assert changes and changes[0].sample == round(T_ON * FS) + 1  # the policy did act
     e = np.abs(res.reference - res.speed)
     k_on, k_off = round(T_ON * FS), round(T_OFF * FS)
     # Bounded while the false diagnosis stands: within 5 % of the setpoint ...

@@ -124,9 +124,15 @@ def test_criteria_table_reports_changes_new_minus_baseline() -> None:
         }
     }
     t = rep._criteria_table(crit, {1: "actuator"})
-    assert t.header[2] == "IAE change" and t.header[4] == "excess change"
-    assert t.rows[0][2] == "-67 %" and t.rows[0][4] == "-103 %"
-    assert t.rows[0][6:] == ["no", "yes"]  # -67 % misses the -80 % target, -103 % meets it
+    assert t.header[2] == "fault's IAE change" and t.header[4] == "whole IAE change"
+    assert t.rows[0][2] == "-103 %" and t.rows[0][4] == "-67 %"
+    assert t.rows[0][6] == "yes"  # the fault's own IAE: -103 % meets the -80 % target
+    assert t.rows[0][7] == "-" and t.rows[0][8] == "none"  # no t_resp, no worse diagnoser
+    crit[1]["cut_excess"] = float("nan")
+    crit[1]["t_resp"] = {"model-based": 0.002}
+    crit[1]["worse_than_none"] = ["svm"]
+    row = rep._criteria_table(crit, {1: "actuator"}).rows[0]
+    assert row[2] == "undefined" and row[6] == "undefined" and row[7] == "2.0" and row[8] == "svm"
     assert "negative = better" in t.caption and "new − baseline" in t.caption
 
 

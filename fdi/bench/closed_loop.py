@@ -4,8 +4,10 @@ The reconfiguration benchmark (:func:`fdi.reconfiguration.run_response_benchmark
 runs every diagnoser online, one sample at a time.  A learned window
 classifier of the harness (:func:`fdi.bench.registry.get_method`: the
 ``baselines`` come in through entry points, :mod:`fdi` never imports them)
-enters the loop through :class:`~fdi.diagnosis.streaming.WindowDiagnoser`;
-this module trains one on closed-loop data of the benchmark's operating point:
+enters the loop through :class:`~fdi.diagnosis.streaming.ProbaDiagnoser`,
+deciding every sample through its streaming ``update`` (or, without one,
+through :class:`~fdi.diagnosis.streaming.WindowDiagnoser` every hop); this
+module trains one on closed-loop data of the benchmark's operating point:
 
 * :func:`closed_loop_records` simulates the loop (maxon RE 40 at half its
   rated speed against a fifth of its rated torque, the motor's nominal PI, no
@@ -13,10 +15,12 @@ this module trains one on closed-loop data of the benchmark's operating point:
   :data:`~fdi.reconfiguration.response.BENCHMARK_FAULTS` at a random onset,
   and returns the runs as :class:`~fdi.data.Record`;
 * :func:`learned_diagnoser` cuts them into labelled windows
-  (:func:`fdi.data.window_record`, the window channels the harness uses),
+  (:func:`fdi.data.window_record`, the window channels the harness uses,
+  and :func:`fdi.data.onset_windows`, the windows just after each onset),
   fits the method with the record index as ``groups``, scores it on the
   windows of separate held-out records (other seeds: the split is by record,
-  never by window) and wraps it in a ``WindowDiagnoser``.
+  never by window), calibrates its reporting rule on those records and wraps
+  it for the loop.
 
 Seeds: the benchmark's scenarios use seeds ``0, 1, ...`` (``--seeds 5``:
 0..4) and :func:`~fdi.reconfiguration.response.calibrate_motor_diagnoser`
@@ -39,13 +43,20 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
-from fdi._validation import check_choice, check_finite_number, check_positive
+from fdi._validation import check_choice, check_finite_number, check_int, check_positive
+from fdi.bench.jobs import has_stream_api
 from fdi.bench.registry import get_method
 from fdi.control import speed_controller
 from fdi.data.record import Record
-from fdi.data.windows import STRADDLE_RULES, window_record
-from fdi.diagnosis.streaming import OracleDiagnoser, WindowDiagnoser
+from fdi.data.windows import STRADDLE_RULES, onset_windows, window_record
+from fdi.diagnosis.streaming import (
+    OracleDiagnoser,
+    ProbaDiagnoser,
+    WindowDiagnoser,
+    confirm_decisions,
+)
 from fdi.exceptions import ParameterError
 from fdi.reconfiguration.loop import simulate_closed_loop
 from fdi.reconfiguration.policies import NoReconfiguration, default_policy
@@ -75,6 +86,25 @@ _CLASSES = (0, 1, 2, 3, 4, 5)
 LEARNED_PARAMS: dict[str, dict[str, Any]] = {"svm": {"C": 100.0}}
 #: The learned diagnosers of the benchmark script and of ``fdi reproduce``.
 DEFAULT_LEARNED = "lstm-fnn,svm"
+#: How a learned diagnoser decides: every sample (its streaming ``update``) or every hop.
+DECISION_MODES: tuple[str, ...] = ("sample", "window")
+#: Confirmations tried for a per-sample diagnoser (``confirm=None``).
+CONFIRM_CANDIDATES: tuple[int, ...] = (1, 2, 4, 8, 12, 16, 24, 32, 48, 64)
+#: Smallest winning probabilities tried for a per-sample diagnoser (``confirm=None``).
+MIN_PROBA_CANDIDATES: tuple[float, ...] = (0.0, 0.5, 0.7, 0.8, 0.9, 0.95, 0.99)
+#: Healthy decisions (samples) before a per-sample diagnoser's reported fault returns to 0:
+#: the residual bank's episode end (``clear_after`` of :func:`fdi.diagnosis.motor_diagnoser`).
+CLEAR_AFTER = 400
+#: Confirmations of a diagnoser deciding every hop (``confirm=None``).
+WINDOW_CONFIRM = 3
+#: Samples from a training record's onset to the end of its extra training windows
+#: (:func:`fdi.data.onset_windows`): the windows a per-sample diagnoser sees soon after an
+#: onset.  Chosen on the training and held-out seeds (TRAIN_SEEDS, HELDOUT_SEEDS) among
+#: none, these and 1, 2, 3, 4, 6, 8, 12 added: with these neither the LSTM-FNN nor the SVM
+#: missed a held-out fault (isolated in 6.5-7.5 ms and 18-20 ms, the frozen reading in 30 and
+#: 49 ms); without them the SVM took 100-140 ms on three classes; the shortest delays cut
+#: the SVM's held-out window accuracy from 1.00 to 0.90 and made both miss faults.
+ONSET_DELAYS: tuple[int, ...] = (16, 24, 32, 48, 64, 96, 128)
 
 
 def _seeds(name: str, seeds: Any) -> tuple[int, ...]:
@@ -265,6 +295,125 @@ def _stream_lags(diag: Any, records: Sequence[Any]) -> dict[int, list[float]]:
     return out
 
 
+def _false_report_rate(diag: Any, records: Sequence[Any]) -> float:
+    """Fraction of the fault-free samples of ``records`` at which ``diag`` reports a fault.
+
+    Each record is streamed as the loop does; its samples before the first fault
+    onset (all of them for a healthy record) count.
+    """
+    bad = total = 0
+    for rec in records:
+        k0 = round(min(f.onset for f in rec.faults) * rec.fs) if rec.faults else rec.n_samples
+        u = np.column_stack([rec.u[:, 0], rec.reference])
+        diag.reset()
+        for k in range(k0):
+            bad += diag.update(u[k], rec.y[k]) != 0
+        total += k0
+    diag.reset()
+    return bad / total if total else 0.0
+
+
+def _stream_probabilities(
+    diag: ProbaDiagnoser, records: Sequence[Any]
+) -> list[tuple[NDArray[np.float64], int, int]]:
+    """Stream ``records`` through ``diag`` as the loop does; keep every sample's probabilities.
+
+    Returns, per record, ``(P, k0, c)``: the probabilities ``(n_samples,
+    n_classes)`` (a row of NaN where the diagnoser made no decision), the
+    first fault onset in samples (``n_samples`` for a healthy record) and the
+    class there (0 for a healthy record).  The model's stream does not depend
+    on the reporting rule, so every rule can be replayed on them.
+    """
+    runs = []
+    for rec in records:
+        k0 = round(min(f.onset for f in rec.faults) * rec.fs) if rec.faults else rec.n_samples
+        c = int(rec.labels[k0]) if rec.faults else 0
+        u = np.column_stack([rec.u[:, 0], rec.reference])
+        diag.reset()
+        P = np.full((rec.n_samples, diag.classes.size), np.nan)
+        for k in range(rec.n_samples):
+            diag.update(u[k], rec.y[k])
+            if diag.proba_ is not None:
+                P[k] = diag.proba_
+        runs.append((P, k0, c))
+    diag.reset()
+    return runs
+
+
+def _replay(
+    runs: Sequence[tuple[NDArray[np.float64], int, int]],
+    classes: NDArray[np.int64],
+    confirm: int,
+    min_proba: float,
+) -> tuple[int, int, int, dict[int, list[float]]]:
+    """Replay one reporting rule on recorded probabilities (see :func:`_stream_probabilities`).
+
+    Returns the records with a fault reported before their onset, the
+    fault-free samples with a fault reported, all fault-free samples, and,
+    per class, the samples from the onset to the first report of the true
+    class of each faulty record (``inf`` when never reported): what
+    :func:`_false_report_rate` and :func:`_stream_lags` measure by streaming.
+    """
+    false_records = bad = total = 0
+    lags: dict[int, list[float]] = {}
+    for P, k0, c in runs:
+        rep = confirm_decisions(
+            P,
+            classes,
+            confirm=confirm,
+            min_proba=min_proba,
+            below="healthy",
+            clear_after=CLEAR_AFTER,
+        )
+        wrong = int(np.count_nonzero(rep[:k0]))
+        false_records += wrong > 0
+        bad += wrong
+        total += k0
+        if c:
+            hit = np.flatnonzero(rep[k0:] == c)
+            lags.setdefault(c, []).append(float(hit[0]) if hit.size else math.inf)
+    return false_records, bad, total, lags
+
+
+def _calibrate_reporting(
+    classes: NDArray[np.int64], runs: Sequence[tuple[NDArray[np.float64], int, int]]
+) -> tuple[int, float, dict[str, Any]]:
+    """Choose ``confirm`` and ``min_proba`` of a per-sample diagnoser on held-out records.
+
+    ``runs`` holds the probabilities of every sample of every held-out
+    record (:func:`_stream_probabilities`); each pair of
+    :data:`CONFIRM_CANDIDATES` x :data:`MIN_PROBA_CANDIDATES` is replayed on
+    them (:func:`~fdi.diagnosis.streaming.confirm_decisions`, a decision
+    below ``min_proba`` counting as healthy).  The pair taken has, in this
+    order, the fewest records with a fault reported before their onset, the
+    fewest faulty records whose class is never reported, the smallest mean
+    over the fault classes of each class's median isolation delay (a missed
+    record counting as infinite; a pooled median would let the slowest
+    classes go unseen), then the larger ``confirm`` and the larger
+    ``min_proba``.
+    """
+    scores = []
+    for k in CONFIRM_CANDIDATES:
+        for p in MIN_PROBA_CANDIDATES:
+            false, _, _, delays = _replay(runs, classes, k, p)
+            missed = sum(1 for d in delays.values() for x in d if not math.isfinite(x))
+            per_class = [float(np.median(d)) for d in delays.values()]
+            mean_delay = float(np.mean(per_class)) if per_class else 0.0
+            scores.append((false, missed, mean_delay, -k, -p))
+    false, missed, delay, k, p = min(scores)
+    table = {f"confirm {-s[3]}, min_proba {-s[4]:g}": list(s[:3]) for s in scores}
+    return (
+        -k,
+        -p,
+        {
+            "false_records": false,
+            "missed_records": missed,
+            "mean_class_delay_samples": delay,
+            "grid (false records, missed records, mean class median delay in samples)": table,
+        },
+    )
+
+
 def _accepts(fn: Any, name: str) -> bool:
     try:
         return name in inspect.signature(fn).parameters
@@ -284,14 +433,17 @@ def learned_diagnoser(
     duration: float = 1.0,
     onset_range: tuple[float, float] = (0.25, 0.6),
     snr_db: float = 30.0,
-    reconfigured: bool = False,
+    reconfigured: bool = True,
     window_s: float = 0.1,
     stride_s: float | None = None,
     straddle: str = "last",
     hop_s: float = 0.01,
     min_proba: float = 0.0,
-    confirm: int = 3,
+    confirm: int | None = None,
     onset: str = "lag",
+    decide: str = "sample",
+    streams: int = 1,
+    onset_delays: Sequence[int] | None = ONSET_DELAYS,
     random_state: int = 0,
     records: tuple[Sequence[Any], Sequence[Any]] | None = None,
 ) -> tuple[Any, dict[str, Any]]:
@@ -315,8 +467,11 @@ def learned_diagnoser(
        streamed through the diagnoser as the loop would, under no
        reconfiguration) and, with ``onset="lag"``, the onset lag from it.
 
-    Defaults.  ``straddle="last"``, ``confirm=3`` and ``onset="lag"`` were
-    chosen on validation scenarios of the response benchmark (seeds
+    Defaults.  Per-sample decisions, the onset windows and the reporting
+    calibration were chosen on the training and held-out seeds
+    (:data:`ONSET_DELAYS`).  ``straddle="last"``, ``confirm=3`` (of a
+    diagnoser deciding every hop, :data:`WINDOW_CONFIRM`) and
+    ``onset="lag"`` were chosen on validation scenarios of the response benchmark (seeds
     7000..7002, disjoint from the training, held-out, benchmark and
     calibration seeds), for LSTM-FNN and the SVM, among straddle {drop,
     last} x confirm {1, 3} x onset {window, lag} x training records with and
@@ -328,7 +483,14 @@ def learned_diagnoser(
     ``confirm=1`` lets such one-decision blips through; the window-start
     onset made the drive-effectiveness re-estimate of the actuator and
     supply policies average up to a window of healthy samples in.  The
-    reconfigured repeat did not help enough to double the simulation.
+    reconfigured repeat did not help those diagnosers deciding every 10 ms
+    enough to double the simulation; deciding every sample it does
+    (``reconfigured=True``, the default): trained without it the LSTM-FNN
+    took the compensated actuator loop for a frozen reading, its reports
+    chattered between the two classes and reconfiguring on them raised the
+    actuator fault's own IAE above no reconfiguration (median 2.2 against
+    1.7 rad on the benchmark's seeds); trained with it, 1.10 against 1.72
+    rad (supply sag 0.92 against 1.08) on validation seeds 2000..2004.
 
     Parameters
     ----------
@@ -358,10 +520,17 @@ def learned_diagnoser(
         report); ``"drop"`` leaves them out, as the harness does.  The
         held-out accuracy is always scored on pure windows (``"drop"``).
     hop_s : float
-        Time between the diagnoser's decisions in seconds (default 10 ms, the
-        hop of the harness's sliding-window delay, :mod:`fdi.bench.jobs`).
+        Time between the decisions of a diagnoser deciding every hop
+        (``decide="window"``), in seconds (default 10 ms, the hop of the
+        harness's sliding-window delay, :mod:`fdi.bench.jobs`).
     min_proba, confirm
-        As in :class:`~fdi.diagnosis.streaming.WindowDiagnoser`.
+        As in :class:`~fdi.diagnosis.streaming.ProbaDiagnoser` and
+        :class:`~fdi.diagnosis.streaming.WindowDiagnoser`.  ``confirm=None``:
+        a per-sample diagnoser gets both calibrated on the held-out records
+        (:func:`_calibrate_reporting`: no false report before any onset,
+        then the fewest missed faults, then the shortest isolation; a
+        decision below ``min_proba`` counts as healthy); one deciding every
+        hop gets :data:`WINDOW_CONFIRM` and ``min_proba`` as given.
     onset : {"lag", "window"}
         The diagnoser's onset estimate: ``"window"``, the first sample of the
         episode's first window; ``"lag"``, the reporting sample minus a lag
@@ -370,6 +539,28 @@ def learned_diagnoser(
         from the onset to the first report of the true class, per class, so
         that the estimate errs early; a class never isolated there falls back
         to the window start).
+    decide : {"sample", "window"}
+        ``"sample"``: a fitted estimator with a streaming ``reset_stream()``
+        / ``update(x_t)`` decides every sample
+        (:class:`~fdi.diagnosis.streaming.ProbaDiagnoser`; a model whose
+        ``stream_memory`` is ``"prefix"``, the LSTM-FNN, runs ``streams``
+        staggered copies restarted every window); an estimator without one,
+        and ``"window"``, decide every ``hop_s`` on a sliding window
+        (:class:`~fdi.diagnosis.streaming.WindowDiagnoser`).
+    streams : int
+        Staggered copies of a ``"prefix"`` model (each costs one model step
+        per sample).  The default 1 restarts one stream every window, so a
+        decision rests on the 1 to ``window`` samples since the restart: on
+        the held-out records (seeds 5100..5103, LSTM-FNN) 1, 2, 3 and 4
+        streams all gave no false report and no missed fault, with median
+        isolation delays per class of 6.5-9.5 ms (frozen reading 23 ms),
+        7.3-8.3 (29), 11-12.5 (30) and 6.5-7.5 (30) ms: more streams cost
+        more and bought nothing.
+    onset_delays : sequence of int, optional
+        Add to the training windows, for every faulty training record, the
+        windows that end these many samples after its onset
+        (:func:`fdi.data.onset_windows`; default :data:`ONSET_DELAYS`;
+        ``None``: none).
     random_state : int
         Seed of the estimator where it takes one.
     records : (sequence of Record, sequence of Record), optional
@@ -380,8 +571,8 @@ def learned_diagnoser(
 
     Returns
     -------
-    diagnoser : WindowDiagnoser
-        The fitted model on a sliding window.
+    diagnoser : ProbaDiagnoser or WindowDiagnoser
+        The fitted model, deciding every sample or every hop.
     info : dict
         ``method``, ``params``, ``window`` and ``hop`` (samples), ``channels``,
         ``train_records``, ``train_windows``, ``heldout_records``,
@@ -389,6 +580,12 @@ def learned_diagnoser(
         class), ``heldout_isolation_delay_s`` (per class: the median over
         its held-out records, a record never isolated counting as ``inf``),
         ``onset_lag`` (per class, samples; empty with ``onset="window"``),
+        ``decide``, ``confirm``, ``min_proba``, ``streams`` and
+        ``restart_every`` (None for a diagnoser deciding every hop),
+        ``heldout_false_report_rate`` (fraction of the held-out fault-free
+        samples, before the onsets, with a fault reported),
+        ``reporting_calibration`` (the grid of :func:`_calibrate_reporting`;
+        empty unless calibrated),
         ``train_time_s`` (the fit), ``simulate_time_s`` (the records),
         ``seeds`` and ``heldout_seeds``.
     """
@@ -418,6 +615,8 @@ def learned_diagnoser(
         )
     check_choice("straddle", straddle, STRADDLE_RULES)
     check_choice("onset", onset, ("lag", "window"))
+    check_choice("decide", decide, DECISION_MODES)
+    streams = check_int("streams", streams, 1)
     if isinstance(random_state, bool) or not isinstance(random_state, (int, np.integer)):
         raise TypeError(f"random_state must be an int; found {type(random_state).__name__}")
 
@@ -444,6 +643,14 @@ def learned_diagnoser(
             f"window_s = {window_s:g} s is longer than the records ({duration:g} s)"
         )
     X, y, g, channels = _windows(train, length, stride, straddle)
+    if onset_delays is not None and len(onset_delays):
+        Xo, yo, go = [], [], []
+        for i, rec in enumerate(train):
+            w = onset_windows(rec, length=length, delays=onset_delays)
+            Xo.append(w.X)
+            yo.append(w.y)
+            go.append(np.full(w.y.size, i, dtype=np.int64))
+        X, y, g = np.concatenate([X, *Xo]), np.concatenate([y, *yo]), np.concatenate([g, *go])
     Xh, yh, _, _ = _windows(held, length, length, "drop")
     if np.unique(y).size < 2:
         raise ParameterError(
@@ -461,15 +668,44 @@ def learned_diagnoser(
     est.fit(X, y, **fit_kw)
     train_time = time.perf_counter() - t0
 
-    diag = WindowDiagnoser(
-        est,
-        window=length,
-        channels=channels,
-        hop=hop,
-        min_proba=min_proba,
-        confirm=confirm,
-    )
-    lags = _stream_lags(diag, held)
+    per_sample = decide == "sample" and has_stream_api(est)
+    diag: Any
+    calibration: dict[str, Any] = {}
+    if per_sample:
+        prefix = getattr(est, "stream_memory", "window") == "prefix"
+
+        def make(k: int, p: float) -> ProbaDiagnoser:
+            return ProbaDiagnoser(
+                est,
+                channels=channels,
+                min_proba=p,
+                below="healthy",
+                confirm=k,
+                clear_after=CLEAR_AFTER,
+                restart_every=length if prefix else None,
+                streams=min(streams, length) if prefix else 1,
+            )
+
+        # The held-out records are streamed once; the reporting rules are replayed.
+        probe = make(1, 0.0)
+        runs = _stream_probabilities(probe, held)
+        if confirm is None:
+            confirm, min_proba, calibration = _calibrate_reporting(probe.classes, runs)
+        diag = make(confirm, min_proba)
+        _, bad, total, lags = _replay(runs, diag.classes, diag.confirm, diag.min_proba)
+        false_rate = bad / total if total else 0.0
+    else:
+        confirm = WINDOW_CONFIRM if confirm is None else confirm
+        diag = WindowDiagnoser(
+            est,
+            window=length,
+            channels=channels,
+            hop=hop,
+            min_proba=min_proba,
+            confirm=confirm,
+        )
+        false_rate = _false_report_rate(diag, held)
+        lags = _stream_lags(diag, held)
     delays = {c: float(np.median(v)) / fs for c, v in sorted(lags.items())}
     finite = {c: [x for x in v if math.isfinite(x)] for c, v in sorted(lags.items())}
     onset_lag = {c: int(max(v)) for c, v in finite.items() if v}
@@ -485,7 +721,14 @@ def learned_diagnoser(
         "stride": stride,
         "straddle": straddle,
         "reconfigured": reconfigured,
-        "hop": hop,
+        "hop": hop if not per_sample else 1,
+        "decide": "sample" if per_sample else "window",
+        "confirm": int(confirm),
+        "streams": getattr(diag, "streams", None),
+        "restart_every": getattr(diag, "restart_every", None),
+        "min_proba": float(min_proba),
+        "heldout_false_report_rate": false_rate,
+        "reporting_calibration": calibration,
         "channels": list(channels),
         "train_records": len(train),
         "train_windows": int(y.size),
@@ -528,11 +771,13 @@ def train_learned_diagnosers(
     """Train each registry method of ``methods`` on one shared set of closed-loop records.
 
     The records of :data:`TRAIN_SEEDS` and :data:`HELDOUT_SEEDS` (``quick``: the
-    first 4 and 2) are simulated once; each method gets :data:`LEARNED_PARAMS`.
+    first 4 and 2), each faulty run with its oracle-reconfigured repeat
+    (:func:`closed_loop_records` with ``reconfigured=True``), are simulated
+    once; each method gets :data:`LEARNED_PARAMS`.
 
     Returns
     -------
-    diagnosers : dict of str to WindowDiagnoser
+    diagnosers : dict of str to ProbaDiagnoser or WindowDiagnoser
         By method name.
     infos : list of dict
         :func:`learned_diagnoser`'s info per method, with ``simulate_time_s``.
@@ -545,8 +790,8 @@ def train_learned_diagnosers(
     train_seeds, held_seeds = training_seeds(quick=quick)
     t0 = time.perf_counter()
     records = (
-        closed_loop_records(motor, fs, seeds=train_seeds),
-        closed_loop_records(motor, fs, seeds=held_seeds),
+        closed_loop_records(motor, fs, seeds=train_seeds, reconfigured=True),
+        closed_loop_records(motor, fs, seeds=held_seeds, reconfigured=True),
     )
     sim = time.perf_counter() - t0
     out: dict[str, Any] = {}

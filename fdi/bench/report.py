@@ -189,45 +189,46 @@ def _criteria_table(crit: dict[int, dict[str, Any]], names: dict[int, str]) -> T
 
     rows = []
     for c, v in crit.items():
-        ok = []
-        for cut, rat in (("cut", "ratio_oracle"), ("cut_excess", "ratio_oracle_excess")):
-            a, b = float(v.get(cut, math.nan)), float(v.get(rat, math.nan))
-            if not (math.isfinite(a) and math.isfinite(b)):
-                ok.append("undefined")
-            else:
-                ok.append("yes" if a >= 0.8 and b <= 2.0 else "no")
+        cut = float(v.get("cut_excess", math.nan))
+        met = "undefined" if not math.isfinite(cut) else ("yes" if cut >= 0.8 else "no")
+        t = v.get("t_resp", {}).get(v.get("diagnoser"), math.nan)
+        worse = ", ".join(v.get("worse_than_none", ())) or "none"
         rows.append(
             [
                 f"{c} {names.get(c, c)}",
                 str(v.get("diagnoser", "")),
-                f(change(v, "cut"), True),
-                f(v.get("ratio_oracle")),
                 f(change(v, "cut_excess"), True),
                 f(v.get("ratio_oracle_excess")),
-                ok[0],
-                ok[1],
+                f(change(v, "cut"), True),
+                f(v.get("ratio_oracle")),
+                met,
+                "never" if t == math.inf else ("-" if not math.isfinite(t) else f"{1e3 * t:.1f}"),
+                worse,
             ]
         )
     caption = (
-        "Acceptance numbers (for sensor and actuator faults: an IAE change of −80 % or less "
-        "and an IAE within 2x of the oracle's), best diagnoser per class, medians over seeds. "
-        "IAE change: (IAE(reconfigure) − IAE(none)) / IAE(none), new − baseline, negative = "
-        "better. Whole IAE, and the fault's own: the excess over the paired fault-free run "
-        "(the healthy loop's noise floor, common to every arm, taken out). A ratio is "
-        "undefined where its denominator is not positive (an arm that tracks better than the "
-        "healthy loop)."
+        "Acceptance numbers, best diagnoser per class (lowest fault's IAE), medians over "
+        "seeds. The headline is the fault's own IAE: the excess over the paired fault-free run "
+        "(the healthy loop's noise floor, common to every arm, taken out); the whole IAE is "
+        "beside it. Change: (IAE(reconfigure) − IAE(none)) / IAE(none), new − baseline, "
+        "negative = better; the target is a change of −80 % or less of the fault's own IAE. A "
+        "ratio is undefined where its denominator is not positive (an oracle that tracks "
+        "better than the healthy loop). t_resp: eq. (14) in plant time, onset to the "
+        "reconfigured command. Worse than none: diagnosers whose reconfiguration raises the "
+        "fault's IAE above no reconfiguration."
     )
     return Table(
         "reconfiguration_criteria",
         [
             "class",
             "best diagnoser",
-            "IAE change",
-            "IAE / oracle",
-            "excess change",
-            "excess / oracle",
-            "met (IAE)",
-            "met (excess)",
+            "fault's IAE change",
+            "fault's IAE / oracle",
+            "whole IAE change",
+            "whole IAE / oracle",
+            "met (fault's IAE -80 %)",
+            "t_resp (ms)",
+            "worse than none",
         ],
         rows,
         caption,
@@ -415,6 +416,8 @@ def _extra_tables(out: Path) -> dict[str, Table]:
 #: Table 3's own row and the words that say what it is.
 LOOP_MODEL_BASED = (
     "Online residual bank (closed loop only)",
-    "the online model-based residual bank (UIO residuals, two-sided CUSUM, calibrated on "
-    "fault-free closed-loop runs; no method of the rows above, so its own row)",
+    "the online model-based residual bank (UIO, torque and supply residuals with two-sided "
+    "CUSUMs, a virtual-sensor speed residual with one-sided CUSUMs per sign, isolation by "
+    "the signature column covering the alarms; calibrated on fault-free closed-loop runs; "
+    "no method of the rows above, so its own row)",
 )

@@ -22,6 +22,7 @@ e.g. across a fault onset):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,7 +32,14 @@ from fdi.data.record import Record
 from fdi.exceptions import ParameterError
 from fdi.faults import CLASS_NAMES
 
-__all__ = ["STRADDLE_RULES", "Windows", "fill_missing", "window_channels", "window_record"]
+__all__ = [
+    "STRADDLE_RULES",
+    "Windows",
+    "fill_missing",
+    "onset_windows",
+    "window_channels",
+    "window_record",
+]
 
 STRADDLE_RULES = ("drop", "last", "majority")
 
@@ -143,6 +151,59 @@ def window_record(
         y=y[keep].astype(np.int64),
         Y=Y[keep],
         start=starts[keep].astype(np.int64),
+        channels=window_channels(record),
+        closed_loop=record.reference is not None,
+    )
+
+
+def onset_windows(record: Record, *, length: int, delays: Any) -> Windows:
+    """Windows of ``record`` that end ``d`` samples after its first fault onset, for each ``d``.
+
+    Each window holds the samples ``k0 + d - length + 1 .. k0 + d`` (``k0``
+    the first onset's sample) and is labelled by its last sample (the rule
+    ``straddle="last"`` of :func:`window_record`): the windows a causal
+    detector deciding every sample sees just after an onset, which a cut at
+    a fixed stride rarely gives.  Windows that would start before the first
+    sample or end after the last are left out; a record without faults gives
+    none.
+
+    Parameters
+    ----------
+    record : Record
+        The record.
+    length : int
+        Samples per window.
+    delays : sequence of int
+        Samples from the onset to each window's last sample (>= 0).
+    """
+    if not isinstance(record, Record):
+        raise TypeError(f"record must be a Record; found {type(record).__name__}")
+    n = record.n_samples
+    if (
+        isinstance(length, bool)
+        or not isinstance(length, (int, np.integer))
+        or not 1 <= length <= n
+    ):
+        raise ParameterError(f"length must be an int in [1, {n}]; found {length!r}")
+    d = np.asarray(delays)
+    if d.ndim != 1 or not np.issubdtype(d.dtype, np.integer) or np.any(d < 0):
+        raise ParameterError(f"delays must be a sequence of ints >= 0; found {delays!r}")
+    ends = np.empty(0, dtype=np.int64)
+    if record.faults:
+        k0 = round(min(f.onset for f in record.faults) * record.fs)
+        ends = k0 + d.astype(np.int64)
+        ends = ends[(ends - length + 1 >= 0) & (ends < n)]
+    idx = (ends - length + 1)[:, None] + np.arange(length)[None, :]
+    multi = (
+        record.multilabels
+        if record.multilabels is not None
+        else np.eye(len(CLASS_NAMES), dtype=bool)[record.labels]
+    )
+    return Windows(
+        X=_full_matrix(record)[idx],
+        y=record.labels[ends].astype(np.int64),
+        Y=multi[ends].copy(),
+        start=(ends - length + 1).astype(np.int64),
         channels=window_channels(record),
         closed_loop=record.reference is not None,
     )

@@ -28,19 +28,22 @@ hands it the signals its generators were designed on.
 
 from __future__ import annotations
 
+import copy
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from fdi._validation import check_positive
+from fdi._validation import check_choice, check_positive
 from fdi.diagnosis.window import PAPER_CHANNELS
 from fdi.exceptions import ParameterError, ShapeError
 from fdi.faults import CLASS_NAMES, Fault
 from fdi.protocols import StreamingDiagnoser
 
 __all__ = [
+    "BELOW_RULES",
     "CHANNELS",
     "INPUTS",
     "IntegrityCheck",
@@ -50,6 +53,7 @@ __all__ = [
     "SelectSignals",
     "StreamingDiagnoser",
     "WindowDiagnoser",
+    "confirm_decisions",
 ]
 
 #: Known inputs handed to a diagnoser each sample, in this order.
@@ -223,18 +227,226 @@ class ScriptedDiagnoser:
         return c
 
 
+def _int_param(name: str, value: Any, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise ParameterError(f"{name} must be an int >= {low}; found {value!r}")
+    return int(value)
+
+
+def _onset_lags(onset_lag: Any) -> dict[int, int] | int | None:
+    if onset_lag is None:
+        return None
+    if isinstance(onset_lag, Mapping):
+        lags = {}
+        for key, v in onset_lag.items():
+            if isinstance(key, bool) or not isinstance(key, (int, np.integer)):
+                raise ParameterError(f"onset_lag keys must be int classes; found {key!r}")
+            lags[int(key)] = _int_param("onset_lag", v, 0)
+        return lags
+    return _int_param("onset_lag", onset_lag, 0)
+
+
+def _min_proba(value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
+        raise TypeError(f"min_proba must be a number; found {type(value).__name__}")
+    if not 0.0 <= float(value) <= 1.0:
+        raise ParameterError(f"min_proba must lie in [0, 1]; found {value!r}")
+    return float(value)
+
+
+def _classes_of(model: Any, classes: Sequence[int] | None) -> NDArray[np.int64]:
+    if classes is None:
+        classes = getattr(model, "classes_", None)
+        if classes is None:
+            raise ParameterError("classes is None and the model has no classes_; pass classes")
+    cls = np.asarray(classes).reshape(-1)
+    if cls.size == 0 or not np.issubdtype(cls.dtype, np.integer):
+        raise ParameterError(
+            f"classes must be a non-empty sequence of int class labels; found {cls.tolist()!r}"
+        )
+    return cls.astype(np.int64)
+
+
+class _Reporter:
+    """Confirmation of decisions and the onset estimate, shared by the learned adapters.
+
+    :meth:`decide` takes the class of one decision, its sample ``k`` and
+    ``start``, the first sample of the evidence it rests on; a new class is
+    reported once ``confirm`` consecutive decisions agree on it (healthy,
+    after a fault: ``clear_after`` decisions).  The onset
+    of a reported fault is ``k - onset_lag`` (for every class, or per class)
+    or else the ``start`` of the first decision of the current *episode*
+    (the unbroken run of non-healthy decisions), clipped to the last
+    ``lookback`` samples and to 0.
+    """
+
+    def __init__(
+        self,
+        confirm: int,
+        lookback: int | None,
+        onset_lag: dict[int, int] | int | None,
+        clear_after: int | None = None,
+    ) -> None:
+        self.confirm = confirm
+        self.lookback = lookback
+        self.onset_lag = onset_lag
+        self.clear_after = confirm if clear_after is None else clear_after
+        self.reset()
+
+    def reset(self) -> None:
+        self.fault_class = 0
+        self.onset: int | None = None
+        self._candidate = 0
+        self._held = 0
+        self._episode: int | None = None
+
+    def decide(self, c: int, k: int, start: int) -> int:
+        if c == 0:
+            self._episode = None
+        elif self._episode is None:
+            self._episode = start
+        if c == self.fault_class:
+            self._held = 0
+            self._candidate = c
+            return c
+        self._held = self._held + 1 if c == self._candidate else 1
+        self._candidate = c
+        if self._held >= (self.clear_after if c == 0 else self.confirm):
+            self.fault_class = c
+            self._held = 0
+            if c == 0:
+                self.onset = None
+            else:
+                onset = start if self._episode is None else self._episode
+                lag = self.onset_lag
+                if isinstance(lag, dict):
+                    lag = lag.get(c)
+                if lag is not None:
+                    onset = k - lag
+                if self.lookback is not None:
+                    onset = max(onset, k - self.lookback + 1)
+                self.onset = max(onset, 0)
+        return self.fault_class
+
+
+#: What a decision below ``min_proba`` counts as (:class:`ProbaDiagnoser`).
+BELOW_RULES: tuple[str, ...] = ("unknown", "healthy")
+
+
+def _decision(
+    proba: NDArray[np.float64], classes: NDArray[np.int64], min_proba: float, below: str
+) -> int:
+    j = int(np.argmax(proba))
+    if proba[j] >= min_proba:
+        return int(classes[j])
+    return -1 if below == "unknown" else 0
+
+
+def confirm_decisions(
+    proba: Any,
+    classes: Any,
+    *,
+    confirm: int,
+    min_proba: float = 0.0,
+    below: str = "unknown",
+    clear_after: int | None = None,
+) -> NDArray[np.int64]:
+    """Replay the reporting rule of :class:`ProbaDiagnoser` on recorded probabilities.
+
+    Parameters
+    ----------
+    proba : array_like of shape (n_samples, n_classes)
+        The model's probabilities of every sample (a row of NaN: no decision
+        that sample, the report held).
+    classes : array_like of int, shape (n_classes,)
+        Class of each column.
+    confirm, min_proba, below, clear_after
+        As in :class:`ProbaDiagnoser`.
+
+    Returns
+    -------
+    ndarray of int, shape (n_samples,)
+        The reported class of every sample (what ``update`` returns).
+    """
+    P = np.asarray(proba, dtype=float)
+    cls = np.asarray(classes, dtype=np.int64).reshape(-1)
+    if P.ndim != 2 or P.shape[1] != cls.size:
+        raise ShapeError(
+            f"proba must have shape (n_samples, {cls.size}) (one column per class); found "
+            f"{P.shape}"
+        )
+    rep = _Reporter(
+        _int_param("confirm", confirm, 1),
+        None,
+        None,
+        None if clear_after is None else _int_param("clear_after", clear_after, 1),
+    )
+    mp = _min_proba(min_proba)
+    rule = check_choice("below", below, BELOW_RULES)
+    n = P.shape[0]
+    if n == 0:
+        return np.zeros(0, dtype=np.int64)
+    # The decisions of every sample at once (as _decision), then the report of
+    # each in one loop over Python ints (as _Reporter.decide, without the onset).
+    decided = ~np.isnan(P[:, 0])
+    j = np.argmax(np.where(decided[:, None], P, 0.0), axis=1)
+    best = P[np.arange(n), j]
+    dec = np.where(best >= mp, cls[j], -1 if rule == "unknown" else 0)
+    fault, candidate, held = 0, 0, 0
+    k_new, k_clear = rep.confirm, rep.clear_after
+    out = [0] * n
+    for k, (c, ok) in enumerate(zip(dec.tolist(), decided.tolist(), strict=True)):
+        if ok:
+            if c == fault:
+                held = 0
+            else:
+                held = held + 1 if c == candidate else 1
+                if held >= (k_clear if c == 0 else k_new):
+                    fault = c
+                    held = 0
+            candidate = c
+        out[k] = fault
+    return np.asarray(out, dtype=np.int64)
+
+
 class ProbaDiagnoser:
-    """Adapter for learned streaming classifiers with ``update(x_t) -> proba``.
+    """Adapter for streaming classifiers with ``update(x_t) -> proba``: a decision per sample.
 
     Each sample the adapter builds ``x_t`` in the model's channel order from
     the loop's signals (:data:`INPUTS` and :data:`CHANNELS`; a channel the
     loop does not have, such as ``vibration``, is NaN, which the models of
     :mod:`baselines` hold as a lost sample), calls ``model.update(x_t)`` and
-    reports the most probable class, or -1 when its probability is below
-    ``min_proba``.  ``reset`` calls ``model.reset_stream()`` (or
-    ``model.reset()``).  Learned models trained with vibration see it as
-    missing in closed loop: their closed-loop accuracy is not their
-    open-loop one.
+    takes the most probable class, or -1 when its probability is below
+    ``min_proba``: one *decision* per sample.  A new class is reported once
+    ``confirm`` consecutive decisions agree on it (the k-consecutive rule of
+    :func:`fdi.metrics.first_detection`).  ``reset`` calls
+    ``model.reset_stream()`` (or ``model.reset()``).  Learned models trained
+    with vibration see it as missing in closed loop: their closed-loop
+    accuracy is not their open-loop one.
+
+    Two kinds of streaming model fit:
+
+    * a model whose ``update`` returns ``predict_proba`` of the window of
+      its last ``window_len`` samples (a ring buffer: the window classifiers
+      of :mod:`baselines`), used as is (``restart_every=None``);
+    * a recurrent model whose ``update`` returns ``predict_proba`` of every
+      sample since its last reset (:class:`baselines.LSTMFNN`: its exact
+      streaming kernel carries the LSTM state across samples).  A window
+      classifier of that kind has seen windows of one length in training,
+      so with ``restart_every=W`` the adapter runs ``streams`` copies of the
+      model, stream ``j`` restarted at the samples ``k`` with ``k mod W = j
+      W / streams``, and reports the stream with the longest history: the
+      decision at sample ``k`` is then ``predict_proba`` of the window of
+      the last ``m`` samples, ``W - W / streams < m <= W`` (no decision,
+      the class held at 0, in the first ``W - W / streams`` samples of a
+      run); with one stream, of the ``(k mod W) + 1`` samples since its
+      last restart.  The cost is ``streams`` model steps per sample.
+
+    The onset estimate ``onset_`` of a reported fault is the first sample
+    decided non-healthy in the current episode (unbroken run of non-healthy
+    decisions), or ``k - onset_lag`` at the reporting sample ``k``,
+    clipped to the last ``lookback`` samples and to 0 (as
+    :class:`WindowDiagnoser`).
 
     Parameters
     ----------
@@ -246,7 +458,40 @@ class ProbaDiagnoser:
     classes : sequence of int, optional
         Class of each probability column (default ``model.classes_``).
     min_proba : float
-        Smallest winning probability reported as a class.
+        Smallest winning probability decided as a class.
+    confirm : int
+        Consecutive agreeing decisions (samples) before a new class is reported.
+    below : {"unknown", "healthy"}
+        The decision when the winning probability is below ``min_proba``:
+        -1 (unknown, which a policy keeps the law for) or 0 (no fault shown).
+    clear_after : int, optional
+        Consecutive healthy decisions before a reported fault returns to 0
+        (default ``confirm``).  After a reconfiguration the loop may look
+        healthy to a classifier trained without it; a long ``clear_after``
+        keeps the fault, as the episode of
+        :class:`~fdi.diagnosis.bank.ResidualBank` does.
+    restart_every : int, optional
+        Restart period ``W`` in samples of a recurrent model (see above);
+        ``None``: the model is never restarted.
+    streams : int
+        Staggered copies of a restarted model (1 to ``restart_every``).
+    lookback : int, optional
+        Oldest onset estimate, in samples before the reporting sample.
+    onset_lag : int or mapping of int to int, optional
+        Samples from the onset to the report, for every class or per class.
+
+    Attributes
+    ----------
+    k_ : int
+        Samples seen since :meth:`reset`.
+    decision_ : int or None
+        Class of the last decision (before confirmation).
+    proba_ : ndarray of shape (n_classes,) or None
+        Probabilities of the last decision.
+    fault_class_ : int
+        Last reported class.
+    onset_ : int or None
+        Onset estimate of the reported fault.
     """
 
     def __init__(
@@ -256,56 +501,125 @@ class ProbaDiagnoser:
         channels: Sequence[str] = PAPER_CHANNELS,
         classes: Sequence[int] | None = None,
         min_proba: float = 0.0,
+        confirm: int = 1,
+        restart_every: int | None = None,
+        streams: int = 1,
+        lookback: int | None = 400,
+        onset_lag: int | Mapping[int, int] | None = None,
+        below: str = "unknown",
+        clear_after: int | None = None,
     ) -> None:
         if not callable(getattr(model, "update", None)):
             raise TypeError(
                 f"model must have update(x_t) -> probabilities; found {type(model).__name__}"
             )
-        if classes is None:
-            classes = getattr(model, "classes_", None)
-            if classes is None:
-                raise ParameterError("classes is None and the model has no classes_; pass classes")
         if isinstance(channels, str):
             raise TypeError(f"channels must be a sequence of names; found the string {channels!r}")
         self.model = model
         self.channels = tuple(channels)
-        self.classes = np.asarray(classes, dtype=np.int64).reshape(-1)
-        if not 0.0 <= float(min_proba) <= 1.0:
-            raise ParameterError(f"min_proba must lie in [0, 1]; found {min_proba!r}")
-        self.min_proba = float(min_proba)
+        self.classes = _classes_of(model, classes)
+        self.min_proba = _min_proba(min_proba)
+        self.below = check_choice("below", below, BELOW_RULES)
+        self.confirm = _int_param("confirm", confirm, 1)
+        self.clear_after = (
+            None if clear_after is None else _int_param("clear_after", clear_after, 1)
+        )
+        self.restart_every = (
+            None if restart_every is None else _int_param("restart_every", restart_every, 1)
+        )
+        self.streams = _int_param("streams", streams, 1)
+        if self.streams > 1 and (self.restart_every is None or self.streams > self.restart_every):
+            raise ParameterError(
+                f"streams must lie in 1..restart_every ({self.restart_every}) for staggered "
+                f"restarts; found {streams!r}"
+            )
+        self.lookback = None if lookback is None else _int_param("lookback", lookback, 1)
+        self.onset_lag = _onset_lags(onset_lag)
         self._src = [(_SIGNALS.index(c) if c in _SIGNALS else -1) for c in self.channels]
+        # Stream j of a restarted model restarts at the samples k = offsets[j] (mod W).
+        self._models = [model] + [copy.deepcopy(model) for _ in range(self.streams - 1)]
+        w = self.restart_every
+        self._offsets = [0] if w is None else [j * w // self.streams for j in range(self.streams)]
+        #: Shortest window behind a decision: a restarted model's first samples after the
+        #: start of a run give no decision until its window is as long as later ones.
+        self.min_window = 1 if w is None else w - w // self.streams + 1
+        self._reporter = _Reporter(self.confirm, self.lookback, self.onset_lag, self.clear_after)
         self.reset()
 
-    def reset(self) -> ProbaDiagnoser:
-        """Start a new stream of the model."""
+    @staticmethod
+    def _restart(model: Any) -> None:
         for name in ("reset_stream", "reset"):
-            fn = getattr(self.model, name, None)
+            fn = getattr(model, name, None)
             if callable(fn):
                 fn()
                 break
+
+    def reset(self) -> ProbaDiagnoser:
+        """Start a new stream of the model (of every copy)."""
+        for m in self._models:
+            self._restart(m)
+        self._started = [False] * len(self._models)
+        self._since = [0] * len(self._models)
+        self._reporter.reset()
         self.k_ = 0
+        self.fault_class_ = 0
+        self.decision_: int | None = None
         self.onset_: int | None = None
         self.proba_: NDArray[np.float64] | None = None
         return self
 
+    def window_length(self) -> int:
+        """Return the samples behind the last decision (the model's window since its restart)."""
+        if self.restart_every is None:
+            return self.k_
+        return max(self._since[j] for j in range(len(self._models)) if self._started[j])
+
     def update(self, u: Any, y: Any) -> int:
-        """Feed one sample to the model; return the most probable class."""
-        sig = np.concatenate([np.asarray(u, dtype=float), np.asarray(y, dtype=float)])
-        x = np.array([sig[i] if i >= 0 else np.nan for i in self._src])
-        proba = np.asarray(self.model.update(x), dtype=float).reshape(-1)
+        """Feed one sample to the model (to every stream); return the reported class."""
+        sig = list(u) + list(y)
+        if len(sig) != len(_SIGNALS):
+            raise ShapeError(
+                f"update needs u of {len(INPUTS)} values ({', '.join(INPUTS)}) and y of "
+                f"{len(CHANNELS)} ({', '.join(CHANNELS)}); found {np.shape(u)} and {np.shape(y)}"
+            )
+        x = np.array([sig[i] if i >= 0 else np.nan for i in self._src], dtype=float)
+        k = self.k_
+        w = self.restart_every
+        proba = None
+        longest = -1
+        for j, m in enumerate(self._models):
+            if w is not None:
+                if k % w == self._offsets[j]:
+                    if self._started[j]:
+                        self._restart(m)
+                    self._started[j] = True
+                    self._since[j] = 0
+                if not self._started[j]:
+                    continue
+            else:
+                self._started[j] = True
+            p = m.update(x)
+            self._since[j] += 1
+            if self._since[j] > longest:
+                longest = self._since[j]
+                proba = p
+        self.k_ += 1
+        if longest < self.min_window:  # too short a window: no decision yet
+            self.proba_ = None
+            self.decision_ = None
+            return self.fault_class_
+        proba = np.asarray(proba, dtype=float).reshape(-1)
         if proba.shape != self.classes.shape:
             raise ShapeError(
                 f"model.update must return {self.classes.size} probabilities (one per class); "
                 f"found shape {proba.shape}"
             )
         self.proba_ = proba
-        j = int(np.argmax(proba))
-        c = int(self.classes[j]) if proba[j] >= self.min_proba else -1
-        k = self.k_
-        self.k_ += 1
-        if c != 0 and self.onset_ is None:
-            self.onset_ = k
-        return c
+        c = _decision(proba, self.classes, self.min_proba, self.below)
+        self.decision_ = c
+        self.fault_class_ = self._reporter.decide(c, k, k)
+        self.onset_ = self._reporter.onset
+        return self.fault_class_
 
 
 class WindowDiagnoser:
@@ -418,27 +732,12 @@ class WindowDiagnoser:
             raise TypeError(
                 f"model must have predict_proba(X) on windows; found {type(model).__name__}"
             )
-        self.window = self._int("window", window, 1)
-        self.hop = self._int("hop", hop, 1)
-        self.confirm = self._int("confirm", confirm, 1)
-        self.lookback = None if lookback is None else self._int("lookback", lookback, 1)
-        lags: dict[int, int] | int | None
-        if onset_lag is None:
-            lags = None
-        elif isinstance(onset_lag, Mapping):
-            lags = {}
-            for key, v in onset_lag.items():
-                if isinstance(key, bool) or not isinstance(key, (int, np.integer)):
-                    raise ParameterError(f"onset_lag keys must be int classes; found {key!r}")
-                lags[int(key)] = self._int("onset_lag", v, 0)
-        else:
-            lags = self._int("onset_lag", onset_lag, 0)
-        self.onset_lag = lags
-        if isinstance(min_proba, bool) or not isinstance(min_proba, (int, float, np.floating)):
-            raise TypeError(f"min_proba must be a number; found {type(min_proba).__name__}")
-        if not 0.0 <= float(min_proba) <= 1.0:
-            raise ParameterError(f"min_proba must lie in [0, 1]; found {min_proba!r}")
-        self.min_proba = float(min_proba)
+        self.window = _int_param("window", window, 1)
+        self.hop = _int_param("hop", hop, 1)
+        self.confirm = _int_param("confirm", confirm, 1)
+        self.lookback = None if lookback is None else _int_param("lookback", lookback, 1)
+        self.onset_lag = _onset_lags(onset_lag)
+        self.min_proba = _min_proba(min_proba)
         if isinstance(channels, str):
             raise TypeError(f"channels must be a sequence of names; found the string {channels!r}")
         channels = tuple(channels)
@@ -451,26 +750,11 @@ class WindowDiagnoser:
                     f"Unknown channel {name!r}; expected one of {', '.join(known)}"
                 )
         self.channels = channels
-        if classes is None:
-            classes = getattr(model, "classes_", None)
-            if classes is None:
-                raise ParameterError("classes is None and the model has no classes_; pass classes")
-        cls = np.asarray(classes).reshape(-1)
-        if cls.size == 0 or not np.issubdtype(cls.dtype, np.integer):
-            raise ParameterError(
-                f"classes must be a non-empty sequence of int class labels; found {cls.tolist()!r}"
-            )
-        self.classes = cls.astype(np.int64)
+        self.classes = _classes_of(model, classes)
         self.model = model
         self._src = np.array([(_SIGNALS.index(c) if c in _SIGNALS else -1) for c in channels])
         self._have = self._src >= 0
         self.reset()
-
-    @staticmethod
-    def _int(name: str, value: Any, low: int) -> int:
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-            raise ParameterError(f"{name} must be an int >= {low}; found {value!r}")
-        return int(value)
 
     def reset(self) -> WindowDiagnoser:
         """Empty the buffer; report healthy until the first decision."""
@@ -485,9 +769,7 @@ class WindowDiagnoser:
         self.proba_: NDArray[np.float64] | None = None
         self.n_decisions_ = 0
         self.onset_: int | None = None
-        self._candidate = 0
-        self._held = 0
-        self._episode: int | None = None
+        self._reporter = _Reporter(self.confirm, self.lookback, self.onset_lag)
         return self
 
     def buffered_window(self) -> NDArray[np.float64]:
@@ -537,33 +819,8 @@ class WindowDiagnoser:
         j = int(np.argmax(proba))
         c = int(self.classes[j]) if proba[j] >= self.min_proba else -1
         self.decision_ = c
-        start = k - w + 1
-        if c == 0:
-            self._episode = None
-        elif self._episode is None:
-            self._episode = start
-        # Confirmation: a change of class is reported after `confirm` agreeing decisions.
-        if c == self.fault_class_:
-            self._held = 0
-            self._candidate = c
-            return c
-        self._held = self._held + 1 if c == self._candidate else 1
-        self._candidate = c
-        if self._held >= self.confirm:
-            self.fault_class_ = c
-            self._held = 0
-            if c == 0:
-                self.onset_ = None
-            else:
-                onset = start if self._episode is None else self._episode
-                lag = self.onset_lag
-                if isinstance(lag, dict):
-                    lag = lag.get(c)
-                if lag is not None:
-                    onset = k - lag
-                if self.lookback is not None:
-                    onset = max(onset, k - self.lookback + 1)
-                self.onset_ = max(onset, 0)
+        self.fault_class_ = self._reporter.decide(c, k, k - w + 1)
+        self.onset_ = self._reporter.onset
         return self.fault_class_
 
 
@@ -601,8 +858,8 @@ class IntegrityCheck:
     def reset(self) -> IntegrityCheck:
         """Clear the run counters."""
         n = len(self._iy)
-        self._prev = np.full(n, np.nan)
-        self._run = np.zeros(n, dtype=np.int64)
+        self._prev = [math.nan] * n
+        self._run = [0] * n
         self.k_ = 0
         self.onset_: int | None = None
         self.alarm_ = False
@@ -610,16 +867,23 @@ class IntegrityCheck:
 
     def update(self, u: Any, y: Any) -> int:
         """Return 5 while some channel is lost or frozen for ``repeats`` samples, else 0."""
-        v = np.asarray(y, dtype=float)[self._iy]
-        bad = np.isnan(v) | (v == self._prev)
-        self._run = np.where(bad, self._run + 1, 0)
-        self._prev = np.where(np.isnan(v), self._prev, v)
+        prev, run = self._prev, self._run
+        longest = 0
+        for j, i in enumerate(self._iy):
+            v = float(y[i])
+            if v != v:  # lost
+                run[j] += 1
+            else:
+                run[j] = run[j] + 1 if v == prev[j] else 0
+                prev[j] = v
+            if run[j] > longest:
+                longest = run[j]
         k = self.k_
         self.k_ += 1
-        self.alarm_ = bool(np.any(self._run >= self.repeats))
+        self.alarm_ = longest >= self.repeats
         if self.alarm_:
             if self.onset_ is None:
-                self.onset_ = k - int(self._run.max()) + 1
+                self.onset_ = k - longest + 1
             return 5
         self.onset_ = None
         return 0

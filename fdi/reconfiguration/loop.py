@@ -191,8 +191,10 @@ class Event:
         the new law.
     kind : str
         ``"fault"`` (an injected fault's onset), ``"diagnosis"`` (the
-        diagnosed class changed) or ``"reconfiguration"`` (a policy changed
-        the law).
+        diagnosed class changed), ``"reconfiguration"`` (a policy changed
+        the law) or ``"diagnoser_failure"`` (the diagnoser raised or
+        returned no class: the loop restores the nominal law and runs on
+        without it).
     detail : str
         What: the fault spec, ``"class 2 (sensor)"``, or the policy's text.
     """
@@ -304,6 +306,23 @@ class ClosedLoopResult:
         )
 
 
+_RAISED = object()
+
+
+def _diagnoser_failure(exc: Exception, out: Any, k: int, t: float) -> dict[str, Any]:
+    """Describe a diagnoser that raised (``out`` is ``_RAISED``) or returned no class."""
+    what = f"raised {type(exc).__name__}: {exc}" if out is _RAISED else f"returned {out!r}"
+    return {
+        "sample": k,
+        "time": t,
+        "error": type(exc).__name__,
+        "detail": (
+            f"diagnoser {what} at sample {k}, not a class; nominal law restored, diagnoser off "
+            "for the rest of the run"
+        ),
+    }
+
+
 def _check_plant(plant: Any) -> None:
     for name in ("stepper", "voltage_for_speed", "steady_state", "speed_pi_gains"):
         if not callable(getattr(plant, name, None)):
@@ -335,7 +354,11 @@ def simulate_closed_loop(
         :class:`~fdi.reconfiguration.MPCController`.
     diagnoser : object
         Streaming diagnoser: ``reset()``, ``update(u, y) -> int`` with the
-        signals of :mod:`fdi.diagnosis.streaming`, optional ``onset_``.
+        signals of :mod:`fdi.diagnosis.streaming`, optional ``onset_``.  A
+        diagnoser that raises or returns no class (NaN, None) does not stop
+        the run: the loop records a ``"diagnoser_failure"`` event and
+        ``meta["diagnoser_failure"]``, restores the nominal law and goes on
+        without diagnosis (class 0).
     policy : object
         ``reconfigure(diagnosis, law) -> str | None``.
     scenario : LoopScenario
@@ -439,6 +462,7 @@ def simulate_closed_loop(
     clock = time.perf_counter_ns
     cpu_clock = time.thread_time_ns
     prev = 0
+    failure: dict[str, Any] | None = None
     for k in range(n):
         yk = np.empty(4)
         i_k, vb_k, w_k, T_k = stepper.outputs()
@@ -458,7 +482,27 @@ def simulate_closed_loop(
         t1 = clock()
         v = law.command(float(ref[k]))
         t2 = clock()
-        cls = int(diagnoser.update(np.array([v, ref[k]]), yk))
+        if failure is None:
+            returned, out = False, None
+            try:
+                out = diagnoser.update(np.array([v, ref[k]]), yk)
+                returned = True
+                cls = int(out)  # NaN or a non-number raises here
+            except Exception as exc:  # any failure of the user's diagnoser is reported
+                failure = _diagnoser_failure(exc, out if returned else _RAISED, k, float(t[k]))
+                cls = prev = 0
+                restored = law.restore()
+                events.append(Event(float(t[k]), k, "diagnoser_failure", failure["detail"]))
+                events.append(
+                    Event(
+                        float(t[k]) + 1.0 / fs,
+                        k + 1,
+                        "reconfiguration",
+                        "nominal law (diagnoser failed)" + (f": {restored}" if restored else ""),
+                    )
+                )
+        else:
+            cls = 0
         t3 = clock()
         if cls != prev:
             onset = getattr(diagnoser, "onset_", None)
@@ -490,6 +534,7 @@ def simulate_closed_loop(
         "snr_db": scenario.snr_db,
         "noise_std": sigma.tolist(),
         "vibration": "not simulated in closed loop",
+        "diagnoser_failure": failure,
     }
     return ClosedLoopResult(
         t=t,

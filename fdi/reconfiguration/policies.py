@@ -44,7 +44,9 @@ class                        policy
 ============================ ==================================================
 1 actuator                   :class:`VirtualActuator` (gain rescale by 1/eta)
 2 sensor                     :class:`VirtualSensor` (observer speed as feedback)
-3 mechanical                 :class:`DisturbanceFeedforward` or
+3 mechanical                 the nominal law (its integral action rejects a
+                             load step; :func:`default_policy` says why), or
+                             :class:`DisturbanceFeedforward`,
                              :class:`SwitchController` (e.g. to sliding mode)
 4 electrical                 :class:`ElectricalDerate` (re-tune, derate current)
 5 software                   :class:`HoldAndPredict`
@@ -284,8 +286,8 @@ class ControlLaw:
         y = np.asarray(y, dtype=float)
         self._y = y
         cur, speed = float(y[0]), float(y[2])
-        self.speed_observer.correct([cur])
-        self.state_observer.correct([cur, speed])
+        self.speed_observer.correct_values([cur])
+        self.state_observer.correct_values([cur, speed])
         self.effectiveness.measure(cur, speed, self.state_observer.state("load"))
 
     def advance(self, v_cmd: float) -> None:
@@ -301,8 +303,8 @@ class ControlLaw:
             raise ParameterError(f"v_cmd must be finite (the command applied); found {v_cmd!r}")
         self.effectiveness.hold(v_cmd)
         v = v_cmd * self.eta() if self.compensate else v_cmd
-        self.speed_observer.predict([v])
-        self.state_observer.predict([v])
+        self.speed_observer.predict_values([v])
+        self.state_observer.predict_values([v])
         self._speed_prev = float(self._y[2])
         a = self._ff_a
         self._load_f = a * self._load_f + (1.0 - a) * self.load_estimate()
@@ -695,8 +697,14 @@ def default_policy(*, mechanical: Any = None, derate: float = 0.5) -> ClassPolic
     Parameters
     ----------
     mechanical : Policy, optional
-        Policy for mechanical faults; default :class:`DisturbanceFeedforward`
-        (pass e.g. ``SwitchController(lambda: SlidingModeController.for_motor(m, fs))``).
+        Policy for mechanical faults; default :class:`NoReconfiguration` (the
+        nominal law: its integral action rejects a load step, and on the
+        benchmark's load step every change tried raised the fault's own IAE
+        with perfect diagnosis, median over tuning seeds 2000..2009: 0.113
+        rad unchanged, 0.176 with :class:`DisturbanceFeedforward` at the
+        default 10 Hz, 0.13-0.38 at 2-200 Hz, 0.177 switched to sliding
+        mode).  Pass :class:`DisturbanceFeedforward` or e.g.
+        ``SwitchController(lambda: SlidingModeController.for_motor(m, fs))``.
     derate : float
         :class:`ElectricalDerate` fraction.
     """
@@ -704,7 +712,7 @@ def default_policy(*, mechanical: Any = None, derate: float = 0.5) -> ClassPolic
         {
             1: VirtualActuator(),
             2: VirtualSensor(),
-            3: DisturbanceFeedforward() if mechanical is None else mechanical,
+            3: NoReconfiguration() if mechanical is None else mechanical,
             4: ElectricalDerate(derate),
             5: HoldAndPredict(),
         }

@@ -11,6 +11,10 @@ the *true* speed, :math:`h = 1/f_s`):
   does not come back before the end of the run);
 * ``detection_delay``, ``isolation_delay``: from :math:`t_0` to the first
   sample the diagnoser reports any fault, and the true class;
+* ``first_class``: the first class other than 0 the diagnoser reports
+  from :math:`t_0` on (0 if none; -1 unknown), and ``diagnoser_failed``: 1
+  if the diagnoser raised or returned no class in the run (the loop then
+  ran on the nominal law);
 * ``reconfiguration_delay``: to the first sample computed with a
   reconfigured law, which is the total response latency :math:`t_{resp}` of
   eq. (14) in plant time (evidence gathering, decision and one sample of
@@ -132,6 +136,11 @@ def response_metrics(
         out["recovery_time"] = (last + 1) / fs
     diag = result.diagnosis
     out["detection_delay"] = detection_delay(diag != 0, k0, fs)
+    after_onset = diag[k0:]
+    shown = after_onset[after_onset != 0]
+    out["first_class"] = float(shown[0]) if shown.size else 0.0
+    failure = getattr(result, "meta", {}).get("diagnoser_failure")
+    out["diagnoser_failed"] = 0.0 if failure is None else 1.0
     true_class = int(result.labels[k0]) if k0 < result.labels.size else 0
     if true_class == 0:
         out["isolation_delay"] = math.nan
@@ -381,7 +390,11 @@ def _fmt(x: float, scale: float = 1.0, digits: int = 3) -> str:
 
 
 def response_table(rows: Sequence[dict[str, Any]]) -> str:
-    """Markdown table of the medians over seeds, one line per (class, diagnoser, arm)."""
+    """Markdown table of the medians over seeds, one line per (class, diagnoser, arm).
+
+    The headline is the fault's own IAE, the excess over the paired fault-free
+    run (``iae_excess``; ``-`` without one); the whole IAE is beside it.
+    """
     rows = list(rows)
     if not rows:
         raise ParameterError("rows must hold at least one benchmark row; found none")
@@ -390,8 +403,8 @@ def response_table(rows: Sequence[dict[str, Any]]) -> str:
         groups.setdefault((r["fault_class"], r["arm"], r["diagnoser"]), []).append(r)
     order = {"none": 0, "reconfigure": 1, "oracle": 2}
     head = (
-        "| class | fault | arm | diagnoser | IAE (rad) | IAE excess | ISE | peak (rad/s) | "
-        "recovery (ms) | detect (ms) | isolate (ms) | t_resp plant (ms) | "
+        "| class | fault | arm | diagnoser | fault's IAE (rad) | whole IAE (rad) | ISE | "
+        "peak (rad/s) | recovery (ms) | detect (ms) | isolate (ms) | t_resp plant (ms) | "
         "compute median / p99 (us) | seeds |"
     )
     lines = [head, "|" + "---|" * 14]
@@ -401,7 +414,7 @@ def response_table(rows: Sequence[dict[str, Any]]) -> str:
         excess = _median(g, "iae_excess") if "iae_excess" in r0 else math.nan
         lines.append(
             f"| {r0['fault_class']} {r0['class_name']} | {r0['fault']} | {r0['arm']} | "
-            f"{r0['diagnoser']} | {_fmt(_median(g, 'iae'))} | {_fmt(excess)} | "
+            f"{r0['diagnoser']} | {_fmt(excess)} | {_fmt(_median(g, 'iae'))} | "
             f"{_fmt(_median(g, 'ise'))} | {_fmt(_median(g, 'peak_deviation'))} | "
             f"{_fmt(_median(g, 'recovery_time'), 1e3)} | "
             f"{_fmt(_median(g, 'detection_delay'), 1e3)} | "
@@ -418,14 +431,18 @@ def criteria(
 ) -> dict[int, dict[str, Any]]:
     """Return the acceptance numbers per fault class (medians over seeds).
 
-    For each class with a fault: ``cut`` = 1 - IAE(reconfigure) / IAE(none)
-    (the target is >= 0.8 for sensor and actuator faults), ``ratio_oracle``
-    = IAE(reconfigure) / IAE(oracle) (target <= 2), and the same two on the
-    excess IAE over the paired fault-free run (``cut_excess``,
-    ``ratio_oracle_excess``; NaN where the denominator is not positive, e.g.
-    an oracle on a virtual sensor that tracks better than the healthy
-    loop), with the best diagnoser (lowest median IAE of
-    its reconfigured runs) unless ``diagnoser`` names one.
+    For each class with a fault, on the fault's own IAE (the excess over the
+    paired fault-free run, the headline): ``cut_excess`` = 1 -
+    excess(reconfigure) / excess(none) and ``ratio_oracle_excess`` =
+    excess(reconfigure) / excess(oracle); on the whole IAE, beside it:
+    ``cut`` and ``ratio_oracle``.  A ratio whose denominator is not positive
+    (e.g. an oracle on a virtual sensor that tracks better than the healthy
+    loop) is undefined: NaN.  The diagnoser is the best one (lowest median
+    excess IAE of its reconfigured runs; the whole IAE where rows have no
+    excess) unless ``diagnoser`` names one; ``worse_than_none`` lists the
+    diagnosers whose reconfigured median excess IAE is above that of no
+    reconfiguration, and ``t_resp`` the median plant time from onset to
+    the reconfigured command per diagnoser (s; ``inf`` if never).
     """
     rows = list(rows)
     out: dict[int, dict[str, Any]] = {}
@@ -436,15 +453,19 @@ def criteria(
             names = [n for n in names if n == diagnoser]
         if not names:
             continue
-        iae = {
-            n: _median([r for r in rc if r["arm"] == "reconfigure" and r["diagnoser"] == n], "iae")
-            for n in names
-        }
+        key = "iae_excess" if all("iae_excess" in r for r in rc) else "iae"
+
+        def arm(a: str, n: str, rc: list[dict[str, Any]] = rc) -> list[dict[str, Any]]:
+            return [r for r in rc if r["arm"] == a and r["diagnoser"] == n]
+
+        iae = {n: _median(arm("reconfigure", n), key) for n in names}
         best = min(names, key=iae.__getitem__)
+        worse = [n for n in names if iae[n] > _median(arm("none", n), key)]
+        t_resp = {n: _median(arm("reconfigure", n), "t_resp_plant") for n in names}
         rec = [r for r in rc if r["arm"] == "reconfigure" and r["diagnoser"] == best]
         none = [r for r in rc if r["arm"] == "none" and r["diagnoser"] == best]
         orc = [r for r in rc if r["arm"] == "oracle"]
-        v: dict[str, Any] = {"diagnoser": best}
+        v: dict[str, Any] = {"diagnoser": best, "worse_than_none": worse, "t_resp": t_resp}
         for suffix, key in (("", "iae"), ("_excess", "iae_excess")):
             if not all(key in r for r in rec + none + orc):
                 continue
