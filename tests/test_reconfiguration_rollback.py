@@ -100,7 +100,7 @@ class _Recorder:
 
     def update(self, u, y):
         c = self.bank.update(u, y)
-        self.g.append(self.test._online.cusum_statistics().copy())
+        self.g.append(self.test.detector.statistics_.copy())
         self.cp.append(self.test.change_point_)
         return c
 

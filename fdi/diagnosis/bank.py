@@ -1,9 +1,9 @@
 r"""The model-based residual bank of the DC-motor loop.
 
-:class:`ResidualBank` runs CUSUM-tested residuals (:class:`ResidualTest`) as one
-:class:`~fdi.diagnosis.online.OnlineDiagnoser` and isolates from the latched
-alarm pattern; :func:`motor_diagnoser` calibrates it on fault-free records;
-:func:`torque_model` is the torque balance it tests.
+:class:`ResidualBank` runs CUSUM-tested residuals (:class:`ResidualTest`, each
+through its generator's and its detector's compiled streaming steps) and
+isolates from the latched alarm pattern; :func:`motor_diagnoser` calibrates it
+on fault-free records; :func:`torque_model` is the torque balance it tests.
 
 Residual set of :func:`motor_diagnoser` (structured residuals, Gertler 1998,
 ch. 7).  With current :math:`i`, speed :math:`\omega`, command :math:`v` and
@@ -11,24 +11,34 @@ an unknown load torque :math:`T`, the motor has one analytical redundancy
 relation that does not involve :math:`T`, the current equation, and a second
 one if the load is constant, the torque equation:
 
-============== ============================================ ===== ====== ======
-residual       how                                          act.  sensor mech.
-============== ============================================ ===== ====== ======
-``uio``        UIO on (i, w) from v, load decoupled         1     1      0
-``torque``     load estimate from w with i as known input   0     1*     1
-``supply``     supply-voltage reading about its rating      0     0      0
-============== ============================================ ===== ====== ======
+============== ============================================ ==== ======= ==== ======
+residual       how                                          act. sensor  mech supply
+                                                                 (+ / -)
+============== ============================================ ==== ======= ==== ======
+``uio``        UIO on (i, w) from v, load decoupled         1    1 / 1   0    1
+``torque``     load estimate from w with i as known input   0    1*/ 1*  1    0
+``supply``     supply-voltage reading about its rating      0    0 / 0   0    1
+``vs+``        virtual sensor, measured w above estimate    0    1 / 0   0    0
+``vs-``        virtual sensor, measured w below estimate    1    0 / 1   1    1
+============== ============================================ ==== ======= ==== ======
 
-(a supply sag alarms ``uio`` and ``supply``.)  The torque residual is blind
-to the voltage path (actuator and supply faults) but sees a current-sensor
-bias (:math:`K_t \Delta i`) and, marked 1*, a speed-sensor fault in closed
-loop: the controller moves the true speed while the reading stays, so the
-measured current and speed break the torque balance for a while (about
-:math:`J \beta \omega_c`).  The alarm pattern is latched over an *episode*
-(from the first alarm until ``clear_after`` quiet samples), so a transient
-signature counts.  Winding-resistance faults act like an actuator loss in
-the current equation and are isolated as actuator faults (a limit of this
-residual set, stated in the results).
+The torque residual is blind to the voltage path (actuator and supply
+faults) but sees a current-sensor bias (:math:`K_t \Delta i`) and, marked
+1*, a speed-sensor fault in closed loop: the controller moves the true speed
+while the reading stays, so the measured current and speed break the torque
+balance for a while (about :math:`J \beta \omega_c`).  The virtual-sensor
+residual (:class:`~fdi.diagnosis.virtual_sensor.VirtualSensorResidual`:
+measured speed minus the speed a current-only observer estimates) is tested
+by the two one-sided halves of its CUSUM, so its sign is a signature row of
+its own: a speed-sensor bias upwards reads above the estimate at once, an
+actuator loss, a supply sag or a load step leaves the true (and measured)
+speed below it.  The alarm pattern is latched over an *episode* (from the
+first alarm until ``clear_after`` quiet samples), so a transient signature
+counts, and isolated by the column that covers it
+(:func:`fdi.isolation.isolate_covering`).  Winding-resistance faults act
+like an actuator loss in the current equation and are isolated as actuator
+faults (a limit of this residual set, measured by
+``benchmarks/winding_isolation.py``).
 """
 
 from __future__ import annotations
@@ -44,7 +54,6 @@ from numpy.typing import NDArray
 
 from fdi._validation import check_choice, check_positive
 from fdi.decision.cusum import CUSUM
-from fdi.diagnosis.online import OnlineDiagnoser
 from fdi.diagnosis.streaming import _SIGNALS, IntegrityCheck, _indices
 from fdi.diagnosis.virtual_sensor import VirtualSensorResidual
 from fdi.exceptions import ParameterError, ShapeError
@@ -55,7 +64,7 @@ from fdi.residuals.uio import UnknownInputObserver
 __all__ = ["ResidualBank", "ResidualTest", "motor_diagnoser", "torque_model"]
 
 
-_FUSED, _DIRECT_CUSUM, _DIRECT = 0, 1, 2
+_DIRECT_CUSUM, _DIRECT, _GENERATOR = 1, 2, 3
 
 
 @dataclass
@@ -110,12 +119,15 @@ class ResidualTest:
         p = self.persist
         if isinstance(p, bool) or not isinstance(p, int) or p < 1:
             raise ParameterError(f"persist must be an int >= 1; found {p!r}")
-        self._online: OnlineDiagnoser | None = None
+        self._has_stats = type(self.detector) is CUSUM
+        # The generator's u and y, refilled every sample (its step copies them).
+        self._ub = np.empty(len(self._iu))
+        self._yb = np.empty(len(self._iy))
         plain_cusum = type(self.detector) is CUSUM and not self.detector.restart
         if self.generator is not None:
-            # One generator and one CUSUM: the compiled single-step path when it applies.
-            self._online = OnlineDiagnoser([self.generator], [self.detector])
-            self._mode = _FUSED
+            # The generator's and the detector's own compiled steps (cached on disk): a
+            # fused OnlineDiagnoser kernel is compiled per chain, seconds in every process.
+            self._mode = _GENERATOR
         elif plain_cusum and len(self._iy) == 1 and self.detector.scale in ("fit", "none"):
             # A CUSUM on one raw channel: the recursion of fdi.decision.cusum in scalars.
             d = self.detector
@@ -143,10 +155,11 @@ class ResidualTest:
 
     def reset(self) -> None:
         """Clear the streaming state."""
-        if self._online is not None:
-            self._online.reset()
-        else:
-            self.detector.reset()
+        if self.generator is not None:
+            self.generator.reset()
+        self.detector.reset()
+        # A CUSUM's statistics: a view of its streaming state, updated in place.
+        self._stats = self.detector.statistics_ if self._has_stats else None
         self._g = [0.0, 0.0]
         self._above = [0, 0]
         self._last = 0
@@ -174,15 +187,19 @@ class ResidualTest:
         self._k += 1
         mode = self._mode
         g: list[float] | None
-        if mode == _FUSED:
-            u = [sig[i] for i in self._iu]
-            for v in u:
+        if mode == _GENERATOR:
+            ub, yb = self._ub, self._yb
+            for j, i in enumerate(self._iu):
+                v = sig[i]
                 if not math.isfinite(v):
                     return self._last
-            assert self._online is not None
-            alarm = self._online.update(u, [sig[i] for i in self._iy]) != 0
-            stats = self._online.cusum_statistics()
-            g = None if stats is None else stats.tolist()
+                ub[j] = v
+            for j, i in enumerate(self._iy):
+                yb[j] = sig[i]
+            r = self.generator.update(ub, yb)
+            self.detector.update(r)
+            alarm = bool(self.detector.alarm_)
+            g = None if self._stats is None else self._stats.tolist()
         elif mode == _DIRECT_CUSUM:
             x = sig[self._iy[0]]
             g = self._g
