@@ -13,11 +13,13 @@ from fdi.plants import DCMotor
 from fdi.reconfiguration import (
     ClassPolicy,
     ControlLaw,
+    Diagnosis,
     ElectricalDerate,
     LoopScenario,
     NoReconfiguration,
     Policy,
     SwitchController,
+    VirtualActuator,
     VirtualSensor,
     default_policy,
     response_table,
@@ -136,3 +138,44 @@ class NoDiag:
 
     def update(self, u, y):
         return 0
+
+
+@pytest.mark.parametrize(("cls", "within_ms"), [(1, 20.0), (4, 15.0)])
+def test_a_late_first_diagnosis_of_an_absorbed_fault_changes_nothing(cls, within_ms):
+    onset = 1000
+    k = onset + int(within_ms * FS / 1000)
+
+    def diag(k, onset, c=cls, previous=0):
+        return Diagnosis(k=k, t=k / FS, fault_class=c, previous=previous, onset=onset)
+
+    policy = default_policy()
+    law = ControlLaw(MOTOR, FS, speed_controller(MOTOR, FS))
+    assert law.nominal
+    assert policy.reconfigure(diag(k + 1, onset), law) is None
+    assert law.nominal and not law.compensate
+    # Without an onset estimate the delay is unknown: the policy acts.
+    assert "compensate drive effectiveness" in policy.reconfigure(diag(k + 1, None), law)
+    assert law.compensate and not law.nominal
+    # A late diagnosis that corrects a reconfiguration in effect acts (1 <-> 4).
+    other = 4 if cls == 1 else 1
+    done = policy.reconfigure(diag(k + 500, onset, c=other, previous=cls), law)
+    assert "compensation off" in done and "compensate drive effectiveness" in done
+    law = ControlLaw(MOTOR, FS, speed_controller(MOTOR, FS))
+    assert "compensate drive effectiveness" in policy.reconfigure(diag(k, onset), law)
+    # act_within={}: always act.
+    law = ControlLaw(MOTOR, FS, speed_controller(MOTOR, FS))
+    assert default_policy(act_within={}).reconfigure(diag(k + 1000, onset), law) is not None
+
+
+def test_act_within_errors():
+    pol = {1: VirtualActuator()}
+    with pytest.raises(TypeError, match="act_within must be a mapping of class to seconds"):
+        ClassPolicy(pol, act_within=0.02)
+    with pytest.raises(ParameterError, match="act_within keys must be fault classes 1-5"):
+        ClassPolicy(pol, act_within={0: 0.02})
+    with pytest.raises(ParameterError, match=r"act_within\[1\] must be >= 0 seconds"):
+        ClassPolicy(pol, act_within={1: -0.01})
+    with pytest.raises(ParameterError, match=r"act_within\[1\] must be >= 0 seconds"):
+        ClassPolicy(pol, act_within={1: float("nan")})
+    with pytest.raises(TypeError, match=r"act_within\[1\] must be a number of seconds"):
+        ClassPolicy(pol, act_within={1: "20 ms"})

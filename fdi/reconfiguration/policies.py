@@ -53,7 +53,9 @@ class                        policy
 ============================ ==================================================
 
 :class:`ClassPolicy` dispatches on the class (restoring the nominal law
-first), :func:`default_policy` builds the table above.
+first; a first diagnosis of an actuator or electrical fault that comes too
+late after its onset estimate leaves the nominal law, see
+:func:`default_policy`), :func:`default_policy` builds the table above.
 """
 
 from __future__ import annotations
@@ -77,6 +79,7 @@ from fdi.faults import CLASS_NAMES
 from fdi.residuals.luenberger import LuenbergerObserver
 
 __all__ = [
+    "DEFAULT_ACT_WITHIN",
     "FEEDBACK_MODES",
     "ClassPolicy",
     "ControlLaw",
@@ -486,6 +489,17 @@ class ControlLaw:
             ctrl.set_limits(current=limit)
         return f"current limit -> {limit:.3g} A"
 
+    @property
+    def nominal(self) -> bool:
+        """Whether no reconfiguration is in effect (the law :meth:`restore` returns to)."""
+        return (
+            self.controller is self.nominal_controller
+            and self.feedback == "measured"
+            and not self.compensate
+            and not self.feedforward
+            and self.current_limit is None
+        )
+
     def restore(self) -> str | None:
         """Undo every reconfiguration (bumpless back to the nominal controller)."""
         changes = []
@@ -565,6 +579,13 @@ class HoldAndPredict(_RollbackPolicy):
     def reconfigure(self, diagnosis: Diagnosis, law: ControlLaw) -> str | None:
         """Switch the feedback to hold-and-predict."""
         return _join(self._rollback(diagnosis, law), law.use_feedback("hold_predict"))
+
+
+def _late(diagnosis: Diagnosis, fs: float, within: float | None) -> bool:
+    """Whether ``diagnosis`` comes more than ``within`` seconds after its onset estimate."""
+    if within is None or diagnosis.onset is None:
+        return False
+    return (diagnosis.k - diagnosis.onset) / fs > within
 
 
 class VirtualActuator(_RollbackPolicy):
@@ -659,9 +680,23 @@ class ClassPolicy:
     on_unknown : {"keep", "restore"}
         What an ambiguous diagnosis (-1) does: keep the law in effect or
         restore the nominal one.
+    act_within : mapping of int to float, optional
+        Fault class -> the longest delay, in seconds, from the diagnoser's
+        onset estimate (``Diagnosis.onset``) to the diagnosis at which the
+        class's policy still acts while the nominal law is in effect; a
+        later diagnosis changes nothing.  For a fault the nominal loop's
+        integral action absorbs, a late reconfiguration adds a transient of
+        its own and saves no error.  A diagnosis without an onset estimate,
+        and one that corrects a reconfiguration in effect, always act.
     """
 
-    def __init__(self, policies: Mapping[int, Any], *, on_unknown: str = "keep") -> None:
+    def __init__(
+        self,
+        policies: Mapping[int, Any],
+        *,
+        on_unknown: str = "keep",
+        act_within: Mapping[int, float] | None = None,
+    ) -> None:
         if not isinstance(policies, Mapping):
             raise TypeError(f"policies must be a mapping; found {type(policies).__name__}")
         for c, pol in policies.items():
@@ -678,11 +713,30 @@ class ClassPolicy:
             raise ParameterError(f"on_unknown must be 'keep' or 'restore'; found {on_unknown!r}")
         self.policies = dict(policies)
         self.on_unknown = on_unknown
+        if act_within is not None and not isinstance(act_within, Mapping):
+            raise TypeError(
+                f"act_within must be a mapping of class to seconds; found "
+                f"{type(act_within).__name__}"
+            )
+        within: dict[int, float] = {}
+        for c, v in (act_within or {}).items():
+            if isinstance(c, bool) or not isinstance(c, int) or not 1 <= c < len(CLASS_NAMES):
+                raise ParameterError(
+                    f"act_within keys must be fault classes 1-{len(CLASS_NAMES) - 1}; found {c!r}"
+                )
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)):
+                raise TypeError(f"act_within[{c}] must be a number of seconds; found {v!r}")
+            if not float(v) >= 0.0:
+                raise ParameterError(f"act_within[{c}] must be >= 0 seconds; found {v!r}")
+            within[c] = float(v)
+        self.act_within = within
 
     def reconfigure(self, diagnosis: Diagnosis, law: ControlLaw) -> str | None:
         """Restore, then apply the policy of the new class."""
         c = diagnosis.fault_class
         if c < 0 and self.on_unknown == "keep":
+            return None
+        if law.nominal and _late(diagnosis, law.fs, self.act_within.get(c)):
             return None
         undone = law.restore()
         pol = self.policies.get(c)
@@ -691,7 +745,16 @@ class ClassPolicy:
         return "; ".join(parts) if parts else None
 
 
-def default_policy(*, mechanical: Any = None, derate: float = 0.5) -> ClassPolicy:
+#: Default :class:`ClassPolicy` ``act_within`` of :func:`default_policy` (class -> s).
+DEFAULT_ACT_WITHIN: Mapping[int, float] = {1: 0.02, 4: 0.015}
+
+
+def default_policy(
+    *,
+    mechanical: Any = None,
+    derate: float = 0.5,
+    act_within: Mapping[int, float] | None = None,
+) -> ClassPolicy:
     """Return the class table of the module docstring as a :class:`ClassPolicy`.
 
     Parameters
@@ -707,6 +770,16 @@ def default_policy(*, mechanical: Any = None, derate: float = 0.5) -> ClassPolic
         ``SwitchController(lambda: SlidingModeController.for_motor(m, fs))``.
     derate : float
         :class:`ElectricalDerate` fraction.
+    act_within : mapping of int to float, optional
+        :class:`ClassPolicy`'s ``act_within``; default
+        :data:`DEFAULT_ACT_WITHIN`: 20 ms for an actuator fault, 15 ms for an
+        electrical one.  With perfect diagnosis delayed by ``d`` and the
+        rollback to the true onset (tuning seeds 2000..2009, median of the
+        fault's own IAE), reconfiguring a 40 % actuator loss gave 0.19 rad
+        at ``d = 0``, 1.09 at 10 ms, 1.60 at 20 ms and 1.80 at 27 ms, against
+        1.73 rad without; a 30 % supply sag 0.18, 0.86, 1.02 at 15 ms and
+        1.14 at 20 ms, against 1.09: each default is the last delay measured
+        at which reconfiguring still helps.  ``{}``: always act.
     """
     return ClassPolicy(
         {
@@ -715,5 +788,6 @@ def default_policy(*, mechanical: Any = None, derate: float = 0.5) -> ClassPolic
             3: NoReconfiguration() if mechanical is None else mechanical,
             4: ElectricalDerate(derate),
             5: HoldAndPredict(),
-        }
+        },
+        act_within=DEFAULT_ACT_WITHIN if act_within is None else act_within,
     )
