@@ -81,6 +81,20 @@ def _full_matrix(record: Record) -> NDArray[np.float64]:
     return np.column_stack([record.y, record.u[:, known], ref])
 
 
+def _check_window_length(record: Any, length: Any) -> int:
+    """Check ``record`` (a Record) and ``length`` (1 to its length); return its length."""
+    if not isinstance(record, Record):
+        raise TypeError(f"record must be a Record; found {type(record).__name__}")
+    n = record.n_samples
+    if (
+        isinstance(length, bool)
+        or not isinstance(length, (int, np.integer))
+        or not 1 <= length <= n
+    ):
+        raise ParameterError(f"length must be an int in [1, {n}]; found {length!r}")
+    return int(n)
+
+
 def window_record(
     record: Record,
     *,
@@ -101,15 +115,7 @@ def window_record(
     straddle : {"drop", "last", "majority"}
         Rule for windows that contain more than one label.
     """
-    if not isinstance(record, Record):
-        raise TypeError(f"record must be a Record; found {type(record).__name__}")
-    n = record.n_samples
-    if (
-        isinstance(length, bool)
-        or not isinstance(length, (int, np.integer))
-        or not 1 <= length <= n
-    ):
-        raise ParameterError(f"length must be an int in [1, {n}]; found {length!r}")
+    n = _check_window_length(record, length)
     stride = length if stride is None else stride
     if isinstance(stride, bool) or not isinstance(stride, (int, np.integer)) or stride < 1:
         raise ParameterError(f"stride must be an int >= 1; found {stride!r}")
@@ -176,15 +182,7 @@ def onset_windows(record: Record, *, length: int, delays: Any) -> Windows:
     delays : sequence of int
         Samples from the onset to each window's last sample (>= 0).
     """
-    if not isinstance(record, Record):
-        raise TypeError(f"record must be a Record; found {type(record).__name__}")
-    n = record.n_samples
-    if (
-        isinstance(length, bool)
-        or not isinstance(length, (int, np.integer))
-        or not 1 <= length <= n
-    ):
-        raise ParameterError(f"length must be an int in [1, {n}]; found {length!r}")
+    n = _check_window_length(record, length)
     d = np.asarray(delays)
     if d.ndim != 1 or not np.issubdtype(d.dtype, np.integer) or np.any(d < 0):
         raise ParameterError(f"delays must be a sequence of ints >= 0; found {delays!r}")
