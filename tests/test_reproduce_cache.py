@@ -282,3 +282,23 @@ def test_example_records_are_kept_when_their_key_matches(
     assert calls == ["paper"]
     rep.write_examples(tmp_path, seed=1)
     assert calls == ["paper", "paper"]
+
+
+def test_the_closed_loop_key_follows_the_rule_bank_and_policy_defaults(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    key = rep.config_key(rep.closed_loop_config(quick=True))
+    monkeypatch.setattr(rep, "DEFAULT_ACT_WITHIN", {1: 0.05})
+    assert rep.config_key(rep.closed_loop_config(quick=True)) != key
+    monkeypatch.undo()
+    monkeypatch.setattr(rep, "ONSET_DELAYS", (16,))
+    assert rep.config_key(rep.closed_loop_config(quick=True)) != key
+    monkeypatch.undo()
+
+    def bank(motor, fs, healthy, *, virtual_sensor_persist=3):  # another default
+        raise AssertionError("not called")
+
+    monkeypatch.setattr(rep, "motor_diagnoser", bank)
+    assert rep.config_key(rep.closed_loop_config(quick=True)) != key
+    monkeypatch.undo()
+    assert rep.config_key(rep.closed_loop_config(quick=True)) == key

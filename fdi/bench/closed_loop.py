@@ -99,11 +99,14 @@ CLEAR_AFTER = 400
 WINDOW_CONFIRM = 3
 #: Samples from a training record's onset to the end of its extra training windows
 #: (:func:`fdi.data.onset_windows`): the windows a per-sample diagnoser sees soon after an
-#: onset.  Chosen on the training and held-out seeds (TRAIN_SEEDS, HELDOUT_SEEDS) among
-#: none, these and 1, 2, 3, 4, 6, 8, 12 added: with these neither the LSTM-FNN nor the SVM
-#: missed a held-out fault (isolated in 6.5-7.5 ms and 18-20 ms, the frozen reading in 30 and
-#: 49 ms); without them the SVM took 100-140 ms on three classes; the shortest delays cut
-#: the SVM's held-out window accuracy from 1.00 to 0.90 and made both miss faults.
+#: onset.  One setting for every method, chosen on the training and held-out seeds
+#: (TRAIN_SEEDS, HELDOUT_SEEDS, with the reconfigured repeats) by the reporting
+#: calibration's criterion, the mean over classes of the median isolation delay (held-out,
+#: per class 1-5, ms).  SVM: 26.5, 26.8, 28.5, 27.5, 36.0 with these; 155, 127, 31, 125, 123
+#: without; with 1, 2 and 4 added, the frozen reading is missed (window accuracy 0.99, 0.995,
+#: 0.92).  LSTM-FNN, nearly a tie: 7.8, 16.5, 6.8, 6.8, 7.2 with these (mean 9.0); 6.0, 3.8,
+#: 5.8, 7.0, 20.0 without (mean 8.5: the sensor bias sooner, the frozen reading later);
+#: 12.0, 11.5, 13.8, 11.5, 15.0 with 1, 2 and 4 added (window accuracy 0.84).
 ONSET_DELAYS: tuple[int, ...] = (16, 24, 32, 48, 64, 96, 128)
 
 

@@ -44,8 +44,12 @@ from typing import Any
 import fdi.plotting
 from fdi import __version__
 from fdi.bench.closed_loop import (
+    CLEAR_AFTER,
+    CONFIRM_CANDIDATES,
     DEFAULT_LEARNED,
     LEARNED_PARAMS,
+    MIN_PROBA_CANDIDATES,
+    ONSET_DELAYS,
     train_learned_diagnosers,
     training_seeds,
 )
@@ -68,9 +72,11 @@ from fdi.bench.tables import (
 )
 from fdi.data.record import atomic_write
 from fdi.datasets.motor import PRESETS, example_records
+from fdi.diagnosis.bank import motor_diagnoser
 from fdi.exceptions import ParameterError
 from fdi.faults import CLASS_NAMES
 from fdi.plants import DCMotor
+from fdi.reconfiguration.policies import DEFAULT_ACT_WITHIN, default_policy
 from fdi.reconfiguration.response import (
     BENCHMARK_FAULTS,
     calibrate_motor_diagnoser,
@@ -160,7 +166,10 @@ def closed_loop_config(*, quick: bool) -> dict[str, Any]:
     The motor's parameters, the sampling rate, the scenario seeds, the
     calibration records of the model-based diagnoser, the learned diagnosers
     (those of :data:`fdi.bench.closed_loop.DEFAULT_LEARNED` that are
-    registered) with their parameters and training seeds, the faults and the
+    registered) with their parameters and training seeds, their reporting
+    rule's settings, the defaults of the residual bank
+    (:func:`~fdi.diagnosis.bank.motor_diagnoser`) and of the policy table
+    (:func:`~fdi.reconfiguration.policies.default_policy`), the faults and the
     window of the figure's time series.
     """
     known = set(available_methods())
@@ -180,7 +189,31 @@ def closed_loop_config(*, quick: bool) -> dict[str, Any]:
         "heldout_seeds": list(held),
         "faults": {str(c): f for c, f in sorted(BENCHMARK_FAULTS.items())},
         "series": {"duration": duration, "onset": onset, "diagnoser": "model-based"},
+        "learned_rule": {
+            "decide": "sample",
+            "onset_delays": list(ONSET_DELAYS),
+            "confirm_candidates": list(CONFIRM_CANDIDATES),
+            "min_proba_candidates": list(MIN_PROBA_CANDIDATES),
+            "clear_after": CLEAR_AFTER,
+        },
+        "bank": _defaults(motor_diagnoser),
+        "policy": {
+            **_defaults(default_policy),
+            "act_within": {str(c): s for c, s in sorted(DEFAULT_ACT_WITHIN.items())},
+        },
     }
+
+
+def _defaults(fn: Callable[..., Any]) -> dict[str, Any]:
+    """Return the keyword defaults of ``fn`` that are plain values (part of a cache key)."""
+    out = {}
+    for name, p in inspect.signature(fn).parameters.items():
+        d = p.default
+        if d is not inspect.Parameter.empty and (
+            d is None or isinstance(d, (bool, int, float, str))
+        ):
+            out[name] = d
+    return out
 
 
 def closed_loop_cache_path(out: str | os.PathLike[str], *, quick: bool) -> Path:
