@@ -330,8 +330,8 @@ def test_a_learned_diagnoser_with_a_stream_decides_every_sample():
         CLEAR_AFTER,
         CONFIRM_CANDIDATES,
         MIN_PROBA_CANDIDATES,
-        _false_report_rate,
-        _stream_lags,
+        _report_measures,
+        _stream_reports,
         closed_loop_records,
         learned_diagnoser,
     )
@@ -341,16 +341,8 @@ def test_a_learned_diagnoser_with_a_stream_decides_every_sample():
         closed_loop_records(MOTOR, FS, seeds=(5000, 5001), **kw),
         closed_loop_records(MOTOR, FS, seeds=(5100,), **kw),
     )
-    d, info = learned_diagnoser(
-        "knn",
-        MOTOR,
-        FS,
-        params={"n_neighbors": 3},
-        seeds=(5000, 5001),
-        heldout_seeds=(5100,),
-        records=recs,
-        **kw,
-    )
+    common = {"seeds": (5000, 5001), "heldout_seeds": (5100,), "records": recs, **kw}
+    d, info = learned_diagnoser("knn", MOTOR, FS, params={"n_neighbors": 3}, **common)
     assert isinstance(d, ProbaDiagnoser)
     assert info["decide"] == "sample" and info["hop"] == 1
     assert d.restart_every is None and d.streams == 1  # a ring buffer: never restarted
@@ -364,33 +356,15 @@ def test_a_learned_diagnoser_with_a_stream_decides_every_sample():
     assert info["heldout_false_report_rate"] == 0.0 or cal["false_records"] > 0
     # The held-out measures, replayed from the recorded probabilities, are those of
     # streaming the diagnoser itself through the held-out records.
-    assert info["heldout_false_report_rate"] == _false_report_rate(d, recs[1])
-    lags = _stream_lags(d, recs[1])
+    _, bad, total, lags = _report_measures(_stream_reports(d, recs[1]))
+    assert info["heldout_false_report_rate"] == bad / total
     assert info["heldout_isolation_delay_s"] == {
         c: float(np.median(v)) / FS for c, v in sorted(lags.items())
     }
     # The onset windows: two more training windows per faulty record than the plain cut.
     plain = learned_diagnoser(
-        "knn",
-        MOTOR,
-        FS,
-        params={"n_neighbors": 3},
-        seeds=(5000, 5001),
-        heldout_seeds=(5100,),
-        records=recs,
-        onset_delays=None,
-        decide="window",
-        **kw,
+        "knn", MOTOR, FS, params={"n_neighbors": 3}, onset_delays=None, decide="window", **common
     )[1]
     assert info["train_windows"] > plain["train_windows"]
     with pytest.raises(ParameterError, match="decide must be one of"):
-        learned_diagnoser(
-            "knn",
-            MOTOR,
-            FS,
-            records=recs,
-            decide="hop",
-            seeds=(5000, 5001),
-            heldout_seeds=(5100,),
-            **kw,
-        )
+        learned_diagnoser("knn", MOTOR, FS, decide="hop", **common)

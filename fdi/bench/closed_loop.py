@@ -274,46 +274,57 @@ def _check_records(records: Any, fs: float) -> tuple[list[Any], list[Any]]:
     return out[0], out[1]
 
 
-def _stream_lags(diag: Any, records: Sequence[Any]) -> dict[int, list[float]]:
-    """Return the samples from the onset to the first report of the true class, per record.
+def _onset(rec: Any) -> tuple[int, int]:
+    """Return the first fault onset of ``rec`` in samples and its class (healthy: length, 0)."""
+    if not rec.faults:
+        return rec.n_samples, 0
+    k0 = round(min(f.onset for f in rec.faults) * rec.fs)
+    return k0, int(rec.labels[k0])
 
-    Each record is streamed through ``diag`` as the loop does (``u`` = command and
-    setpoint, ``y`` = the measured channels); ``inf`` when the class is never reported.
+
+def _loop_signals(rec: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Return what the loop hands a diagnoser: ``u`` (command, setpoint) and ``y``."""
+    return np.column_stack([rec.u[:, 0], rec.reference]), rec.y
+
+
+Reports = list[tuple[NDArray[np.int64], int, int]]
+
+
+def _stream_reports(diag: Any, records: Sequence[Any]) -> Reports:
+    """Stream each record through ``diag`` as the loop does; per record ``(reports, k0, c)``.
+
+    ``reports`` is the class ``diag.update`` returned at every sample, ``k0``
+    and ``c`` the onset and class of :func:`_onset`.
     """
-    out: dict[int, list[float]] = {}
+    out = []
     for rec in records:
-        if not rec.faults:
-            continue
-        k0 = round(min(f.onset for f in rec.faults) * rec.fs)
-        c = int(rec.labels[k0])
-        u = np.column_stack([rec.u[:, 0], rec.reference])
+        u, y = _loop_signals(rec)
         diag.reset()
-        lag = math.inf
-        for k in range(rec.n_samples):
-            if diag.update(u[k], rec.y[k]) == c and k >= k0:
-                lag = float(k - k0)
-                break
-        out.setdefault(c, []).append(lag)
+        rep = np.array([diag.update(u[k], y[k]) for k in range(rec.n_samples)], dtype=np.int64)
+        out.append((rep, *_onset(rec)))
     diag.reset()
     return out
 
 
-def _false_report_rate(diag: Any, records: Sequence[Any]) -> float:
-    """Fraction of the fault-free samples of ``records`` at which ``diag`` reports a fault.
+def _report_measures(reports: Reports) -> tuple[int, int, int, dict[int, list[float]]]:
+    """Score the reports of :func:`_stream_reports` or :func:`_replay`.
 
-    Each record is streamed as the loop does; its samples before the first fault
-    onset (all of them for a healthy record) count.
+    Returns the records with a fault reported before their onset, the
+    fault-free samples with a fault reported, all fault-free samples, and,
+    per class, the samples from the onset to the first report of the true
+    class of each faulty record (``inf`` when never reported).
     """
-    bad = total = 0
-    for rec in records:
-        k0 = round(min(f.onset for f in rec.faults) * rec.fs) if rec.faults else rec.n_samples
-        u = np.column_stack([rec.u[:, 0], rec.reference])
-        diag.reset()
-        for k in range(k0):
-            bad += diag.update(u[k], rec.y[k]) != 0
+    false_records = bad = total = 0
+    lags: dict[int, list[float]] = {}
+    for rep, k0, c in reports:
+        wrong = int(np.count_nonzero(rep[:k0]))
+        false_records += wrong > 0
+        bad += wrong
         total += k0
-    diag.reset()
-    return bad / total if total else 0.0
+        if c:
+            hit = np.flatnonzero(rep[k0:] == c)
+            lags.setdefault(c, []).append(float(hit[0]) if hit.size else math.inf)
+    return false_records, bad, total, lags
 
 
 def _stream_probabilities(
@@ -322,23 +333,20 @@ def _stream_probabilities(
     """Stream ``records`` through ``diag`` as the loop does; keep every sample's probabilities.
 
     Returns, per record, ``(P, k0, c)``: the probabilities ``(n_samples,
-    n_classes)`` (a row of NaN where the diagnoser made no decision), the
-    first fault onset in samples (``n_samples`` for a healthy record) and the
-    class there (0 for a healthy record).  The model's stream does not depend
+    n_classes)`` (a row of NaN where the diagnoser made no decision) and the
+    onset and class of :func:`_onset`.  The model's stream does not depend
     on the reporting rule, so every rule can be replayed on them.
     """
     runs = []
     for rec in records:
-        k0 = round(min(f.onset for f in rec.faults) * rec.fs) if rec.faults else rec.n_samples
-        c = int(rec.labels[k0]) if rec.faults else 0
-        u = np.column_stack([rec.u[:, 0], rec.reference])
+        u, y = _loop_signals(rec)
         diag.reset()
         P = np.full((rec.n_samples, diag.classes.size), np.nan)
         for k in range(rec.n_samples):
-            diag.update(u[k], rec.y[k])
+            diag.update(u[k], y[k])
             if diag.proba_ is not None:
                 P[k] = diag.proba_
-        runs.append((P, k0, c))
+        runs.append((P, *_onset(rec)))
     diag.reset()
     return runs
 
@@ -348,34 +356,27 @@ def _replay(
     classes: NDArray[np.int64],
     confirm: int,
     min_proba: float,
-) -> tuple[int, int, int, dict[int, list[float]]]:
+) -> Reports:
     """Replay one reporting rule on recorded probabilities (see :func:`_stream_probabilities`).
 
-    Returns the records with a fault reported before their onset, the
-    fault-free samples with a fault reported, all fault-free samples, and,
-    per class, the samples from the onset to the first report of the true
-    class of each faulty record (``inf`` when never reported): what
-    :func:`_false_report_rate` and :func:`_stream_lags` measure by streaming.
+    Returns what :func:`_stream_reports` gives for a :class:`ProbaDiagnoser`
+    with that rule, without streaming the model again.
     """
-    false_records = bad = total = 0
-    lags: dict[int, list[float]] = {}
-    for P, k0, c in runs:
-        rep = confirm_decisions(
-            P,
-            classes,
-            confirm=confirm,
-            min_proba=min_proba,
-            below="healthy",
-            clear_after=CLEAR_AFTER,
+    return [
+        (
+            confirm_decisions(
+                P,
+                classes,
+                confirm=confirm,
+                min_proba=min_proba,
+                below="healthy",
+                clear_after=CLEAR_AFTER,
+            ),
+            k0,
+            c,
         )
-        wrong = int(np.count_nonzero(rep[:k0]))
-        false_records += wrong > 0
-        bad += wrong
-        total += k0
-        if c:
-            hit = np.flatnonzero(rep[k0:] == c)
-            lags.setdefault(c, []).append(float(hit[0]) if hit.size else math.inf)
-    return false_records, bad, total, lags
+        for P, k0, c in runs
+    ]
 
 
 def _calibrate_reporting(
@@ -398,7 +399,7 @@ def _calibrate_reporting(
     scores = []
     for k in CONFIRM_CANDIDATES:
         for p in MIN_PROBA_CANDIDATES:
-            false, _, _, delays = _replay(runs, classes, k, p)
+            false, _, _, delays = _report_measures(_replay(runs, classes, k, p))
             missed = sum(1 for d in delays.values() for x in d if not math.isfinite(x))
             per_class = [float(np.median(d)) for d in delays.values()]
             mean_delay = float(np.mean(per_class)) if per_class else 0.0
@@ -695,8 +696,7 @@ def learned_diagnoser(
         if confirm is None:
             confirm, min_proba, calibration = _calibrate_reporting(probe.classes, runs)
         diag = make(confirm, min_proba)
-        _, bad, total, lags = _replay(runs, diag.classes, diag.confirm, diag.min_proba)
-        false_rate = bad / total if total else 0.0
+        reports = _replay(runs, diag.classes, diag.confirm, diag.min_proba)
     else:
         confirm = WINDOW_CONFIRM if confirm is None else confirm
         diag = WindowDiagnoser(
@@ -707,8 +707,9 @@ def learned_diagnoser(
             min_proba=min_proba,
             confirm=confirm,
         )
-        false_rate = _false_report_rate(diag, held)
-        lags = _stream_lags(diag, held)
+        reports = _stream_reports(diag, held)
+    _, bad, total, lags = _report_measures(reports)
+    false_rate = bad / total if total else 0.0
     delays = {c: float(np.median(v)) / fs for c, v in sorted(lags.items())}
     finite = {c: [x for x in v if math.isfinite(x)] for c, v in sorted(lags.items())}
     onset_lag = {c: int(max(v)) for c, v in finite.items() if v}

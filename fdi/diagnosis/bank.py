@@ -64,7 +64,7 @@ from fdi.residuals.uio import UnknownInputObserver
 __all__ = ["ResidualBank", "ResidualTest", "motor_diagnoser", "torque_model"]
 
 
-_DIRECT_CUSUM, _DIRECT, _GENERATOR = 1, 2, 3
+_GENERATOR, _DIRECT_CUSUM, _DIRECT = 0, 1, 2
 
 
 @dataclass

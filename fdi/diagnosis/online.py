@@ -137,9 +137,8 @@ class OnlineDiagnoser:
         detector, in an order fixed for the diagnoser (a view: copy it to
         keep it).  The sample at which an entry was last 0 is the CUSUM
         estimate of the change time (Page 1954; Basseville & Nikiforov,
-        *Detection of Abrupt Changes*, 1993, sec. 2.2.2), which
-        :class:`~fdi.diagnosis.bank.ResidualTest` reports as the
-        onset.
+        *Detection of Abrupt Changes*, 1993, sec. 2.2.2), as
+        :attr:`~fdi.decision.CUSUM.statistics_` gives it for one detector.
         """
         if self._fused is not None:  # the hot path: no import, no copy
             return self._fused.g

@@ -386,26 +386,14 @@ def confirm_decisions(
     n = P.shape[0]
     if n == 0:
         return np.zeros(0, dtype=np.int64)
-    # The decisions of every sample at once (as _decision), then the report of
-    # each in one loop over Python ints (as _Reporter.decide, without the onset).
+    # The decisions of every sample at once (as _decision), then their reports.
     decided = ~np.isnan(P[:, 0])
     j = np.argmax(np.where(decided[:, None], P, 0.0), axis=1)
     best = P[np.arange(n), j]
     dec = np.where(best >= mp, cls[j], -1 if rule == "unknown" else 0)
-    fault, candidate, held = 0, 0, 0
-    k_new, k_clear = rep.confirm, rep.clear_after
     out = [0] * n
     for k, (c, ok) in enumerate(zip(dec.tolist(), decided.tolist(), strict=True)):
-        if ok:
-            if c == fault:
-                held = 0
-            else:
-                held = held + 1 if c == candidate else 1
-                if held >= (k_clear if c == 0 else k_new):
-                    fault = c
-                    held = 0
-            candidate = c
-        out[k] = fault
+        out[k] = rep.decide(c, k, k) if ok else rep.fault_class
     return np.asarray(out, dtype=np.int64)
 
 

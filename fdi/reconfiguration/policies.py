@@ -581,13 +581,6 @@ class HoldAndPredict(_RollbackPolicy):
         return _join(self._rollback(diagnosis, law), law.use_feedback("hold_predict"))
 
 
-def _late(diagnosis: Diagnosis, fs: float, within: float | None) -> bool:
-    """Whether ``diagnosis`` comes more than ``within`` seconds after its onset estimate."""
-    if within is None or diagnosis.onset is None:
-        return False
-    return (diagnosis.k - diagnosis.onset) / fs > within
-
-
 class VirtualActuator(_RollbackPolicy):
     """Actuator loss of effectiveness: rescale the command by 1/eta.
 
@@ -667,6 +660,13 @@ class SwitchController:
     def reconfigure(self, diagnosis: Diagnosis, law: ControlLaw) -> str | None:
         """Switch to a fresh controller from the factory."""
         return law.switch_controller(self.factory())
+
+
+def _late(diagnosis: Diagnosis, fs: float, within: float | None) -> bool:
+    """Whether ``diagnosis`` comes more than ``within`` seconds after its onset estimate."""
+    if within is None or diagnosis.onset is None:
+        return False
+    return (diagnosis.k - diagnosis.onset) / fs > within
 
 
 class ClassPolicy:
